@@ -1,0 +1,5 @@
+"""``python -m archer`` works like the ``archer`` command."""
+
+from archer.cli import main
+
+main()

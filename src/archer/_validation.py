@@ -1,0 +1,74 @@
+"""Input checks shared by tasks, learners and experiments.
+
+Every check raises a ``ValueError`` (or ``TypeError``) that names the offending argument and
+shows the bad value, so that a NaN never travels silently into the maths.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+SeedLike = int | np.random.Generator | np.random.SeedSequence | None
+
+
+def as_rng(seed: SeedLike) -> np.random.Generator:
+    """Return a ``numpy.random.Generator`` for ``seed`` without touching the global RNG.
+
+    An existing ``Generator`` is used as it is (shared, not copied).
+    """
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if isinstance(seed, bool) or not (
+        seed is None or isinstance(seed, int | np.integer | np.random.SeedSequence)
+    ):
+        raise TypeError(f"seed must be an int, a numpy Generator, a SeedSequence or None, got {seed!r}")
+    if isinstance(seed, int | np.integer) and seed < 0:
+        raise ValueError(f"seed must be non-negative, got {seed}")
+    return np.random.default_rng(seed)
+
+
+def finite_array(value: ArrayLike, name: str) -> Array:
+    """Convert ``value`` to a float array and reject NaN or infinity, naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be numeric, got {value!r}") from exc
+    if not np.all(np.isfinite(arr)):
+        bad = arr[~np.isfinite(arr)].ravel()[0]
+        raise ValueError(f"{name} contains a non-finite value ({bad}): {_short(arr)}")
+    return arr
+
+
+def vector(value: ArrayLike, name: str, size: int | None = None) -> Array:
+    """A finite 1-D float vector, optionally of a given ``size``."""
+    arr = finite_array(value, name)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D vector, got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    if size is not None and arr.size != size:
+        raise ValueError(f"{name} must have {size} components, got {arr.size}: {_short(arr)}")
+    return arr
+
+
+def positive(value: float, name: str, *, allow_zero: bool = False) -> None:
+    """Reject NaN, infinity and values that are not strictly positive (or non-negative)."""
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        want = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name} must be a finite {want} number, got {value!r}")
+
+
+def at_least(value: int, minimum: int, name: str) -> None:
+    """Reject integers below ``minimum`` (and non-integers)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+
+
+def _short(arr: Any) -> str:
+    return np.array2string(np.asarray(arr), precision=4, threshold=8)

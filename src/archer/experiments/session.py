@@ -1,0 +1,99 @@
+"""One learning session: the loop that joins a task and a learner."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from archer._validation import Array, at_least, positive
+from archer.learners.base import Learner
+from archer.tasks.base import Task, as_task
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    """Every trial of one session, in order.
+
+    Attributes:
+        learner: the learner's name.
+        thetas: the executed θ, shape ``(T, d)``.
+        feedback: what each trial returned, shape ``(T, m)``.
+        distances: ``‖feedback − target‖``, shape ``(T,)``.
+        reached: ``False`` where the shot never produced a real outcome, shape ``(T,)``.
+        target: the learner's target r_T.
+        counters: how often each of the learner's safeguards fired (e.g. ``tie_breaks``).
+        stop_reason: ``"budget"`` (all trials used) or ``"within"`` (stopped at ``stop_within``).
+    """
+
+    learner: str
+    thetas: Array
+    feedback: Array
+    distances: Array
+    reached: Array
+    target: Array
+    counters: dict[str, int] = field(default_factory=dict)
+    stop_reason: str = "budget"
+
+    @property
+    def n_trials(self) -> int:
+        """Number of trials run."""
+        return int(self.distances.size)
+
+    def first_hit(self, radius: float = 0.05) -> int | None:
+        """1-based index of the first trial within ``radius`` of the target, or ``None``."""
+        positive(radius, "radius")
+        hits = np.flatnonzero(self.distances < radius)
+        return int(hits[0]) + 1 if hits.size else None
+
+    def best_so_far(self) -> Array:
+        """Running minimum of the distance, shape ``(T,)``."""
+        return np.minimum.accumulate(self.distances)
+
+
+def run_session(
+    task: Task | Callable[[Array], ArrayLike],
+    learner: Learner,
+    trials: int = 60,
+    stop_within: float | None = None,
+) -> SessionResult:
+    """Run ``learner`` on ``task`` for up to ``trials`` trials.
+
+    Args:
+        task: anything with ``evaluate(theta) -> Outcome``, or a callable ``f(theta) -> feedback``.
+        learner: an ask/tell learner; it may already hold trials (they are not repeated).
+        trials: the budget of new trials, at least 1.
+        stop_within: stop at the first trial closer than this to the target ([CE §4.1]'s
+            Fig. 2 mode uses 0.05 m); ``None`` runs the whole budget (Fig. 3 mode).
+    """
+    at_least(trials, 1, "trials")
+    if stop_within is not None:
+        positive(stop_within, "stop_within")
+    task = as_task(task)
+    thetas, feedback, reached = [], [], []
+    stop_reason = "budget"
+    for _ in range(trials):
+        theta = learner.ask()
+        outcome = task.evaluate(theta)
+        learner.tell(theta, outcome.feedback)
+        thetas.append(theta)
+        feedback.append(np.asarray(outcome.feedback, dtype=float))
+        reached.append(bool(outcome.reached))
+        assert learner.target is not None  # set by the first tell
+        if stop_within is not None and np.linalg.norm(feedback[-1] - learner.target) < stop_within:
+            stop_reason = "within"
+            break
+    assert learner.target is not None
+    fb = np.array(feedback)
+    return SessionResult(
+        learner=learner.name,
+        thetas=np.array(thetas),
+        feedback=fb,
+        distances=np.linalg.norm(fb - learner.target, axis=1),
+        reached=np.array(reached),
+        target=learner.target.copy(),
+        counters=dict(learner.counters),
+        stop_reason=stop_reason,
+    )

@@ -1,0 +1,188 @@
+"""The learner contract shared by ARCHER, PoWER and the peers: ask/tell over vector feedback.
+
+Shape, after pycma and Nevergrad: ``ask() -> θ``, ``tell(θ, feedback)``, ``best``, ``history``,
+and a state that round-trips through :meth:`Learner.state_dict` / :meth:`Learner.from_state`
+(or pickle), RNG included. Every learner receives the same vector feedback; a scalar learner
+reduces it with its ``reward`` callable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any, ClassVar, NamedTuple, TypeVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from archer._validation import Array, SeedLike, as_rng, vector
+
+RewardFn = Callable[[Array, Array], float]
+"""``reward(feedback, target) -> float``; larger is better."""
+
+L = TypeVar("L", bound="Learner")
+
+
+def exp_distance_reward(feedback: Array, target: Array) -> float:
+    """The paper's scalar return, R = exp(−‖r_T − r‖) [CE Eq. 1]."""
+    return float(np.exp(-np.linalg.norm(feedback - target)))
+
+
+class Best(NamedTuple):
+    """The best trial so far: its θ, its feedback, its distance to the target, its 1-based index."""
+
+    theta: Array
+    feedback: Array
+    distance: float
+    trial: int
+
+
+class History(NamedTuple):
+    """Every trial told so far, in order: ``thetas`` (n, d) and ``feedback`` (n, m)."""
+
+    thetas: Array
+    feedback: Array
+
+
+class Learner(ABC):
+    """Base class: holds θ₀, the target, the RNG, the history and the counters of safeguards.
+
+    Subclasses set ``Config`` (a frozen dataclass) and implement :meth:`_propose`, and may
+    override :meth:`_observe` to update their state after each ``tell``.
+    """
+
+    Config: ClassVar[type]
+    name: ClassVar[str]
+
+    def __init__(
+        self,
+        theta0: ArrayLike,
+        target: ArrayLike | None = None,
+        *,
+        seed: SeedLike = None,
+        config: Any = None,
+        **options: Any,
+    ) -> None:
+        if config is not None and options:
+            raise TypeError("pass hyper-parameters either as config= or as keywords, not both")
+        self.config = config if config is not None else self.Config(**options)
+        if not isinstance(self.config, self.Config):
+            raise TypeError(f"config must be a {self.Config.__name__}, got {type(self.config).__name__}")
+        self.theta0 = vector(theta0, "theta0")
+        self.target: Array | None = None if target is None else vector(target, "target")
+        self.rng = as_rng(seed)
+        self._thetas: list[Array] = []
+        self._feedback: list[Array] = []
+        self._distances: list[float] = []
+        self.counters: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ the contract
+    def ask(self, n: int | None = None) -> Array:
+        """The next θ to try, shape ``(d,)``; with ``n``, a batch of shape ``(n, d)``."""
+        if n is None:
+            return self._propose()
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"n must be a positive integer, got {n!r}")
+        return self._propose_batch(n)
+
+    def tell(self, theta: ArrayLike, feedback: ArrayLike) -> None:
+        """Record that ``theta`` produced ``feedback`` (a vector of the target's size)."""
+        theta_arr = vector(theta, "theta", size=self.theta0.size)
+        fb = vector(feedback, "feedback")
+        if self.target is None:
+            self.target = np.zeros_like(fb)
+        elif fb.size != self.target.size:
+            raise ValueError(
+                f"feedback has {fb.size} components but the target has {self.target.size}: {fb}"
+            )
+        self._thetas.append(theta_arr.copy())
+        self._feedback.append(fb.copy())
+        self._distances.append(float(np.linalg.norm(fb - self.target)))
+        self._observe(theta_arr, fb)
+
+    @property
+    def best(self) -> Best | None:
+        """The told trial closest to the target, or ``None`` before the first ``tell``."""
+        if not self._thetas:
+            return None
+        i = int(np.argmin(self._distances))
+        return Best(self._thetas[i].copy(), self._feedback[i].copy(), self._distances[i], i + 1)
+
+    @property
+    def history(self) -> History:
+        """All trials told so far."""
+        d, m = self.theta0.size, 0 if self.target is None else self.target.size
+        if not self._thetas:
+            return History(np.empty((0, d)), np.empty((0, m)))
+        return History(np.array(self._thetas), np.array(self._feedback))
+
+    @property
+    def n_told(self) -> int:
+        """How many trials have been told."""
+        return len(self._thetas)
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly: config, θ₀, target, history, counters, RNG.
+
+        Plain Python values only (lists, floats, ints, strings), so it can be stored as JSON.
+        """
+        return {
+            "learner": self.name,
+            "config": dataclasses.asdict(self.config),
+            "theta0": self.theta0.tolist(),
+            "target": None if self.target is None else self.target.tolist(),
+            "thetas": [t.tolist() for t in self._thetas],
+            "feedback": [f.tolist() for f in self._feedback],
+            "counters": dict(self.counters),
+            "rng": self.rng.bit_generator.state,
+            "extra": self._extra_state(),
+        }
+
+    @classmethod
+    def from_state(cls: type[L], state: dict[str, Any], **kwargs: Any) -> L:
+        """Rebuild a learner from :meth:`state_dict`; its next ``ask`` is bit-identical.
+
+        ``kwargs`` go to the constructor for what a state cannot hold (a custom ``reward``).
+        """
+        if state.get("learner") != cls.name:
+            raise ValueError(f"state is for learner {state.get('learner')!r}, not {cls.name!r}")
+        config = cls.Config(**_tuples(state["config"]))
+        learner = cls(state["theta0"], state["target"], config=config, **kwargs)
+        rng_state = state["rng"]
+        bit_generator = getattr(np.random, rng_state["bit_generator"])()
+        bit_generator.state = rng_state
+        learner.rng = np.random.Generator(bit_generator)
+        for theta, fb in zip(state["thetas"], state["feedback"], strict=True):
+            learner._thetas.append(np.array(theta, dtype=float))
+            learner._feedback.append(np.array(fb, dtype=float))
+            learner._distances.append(float(np.linalg.norm(learner._feedback[-1] - learner.target)))
+        learner.counters = dict(state["counters"])
+        learner._load_extra_state(state["extra"])
+        return learner
+
+    # ------------------------------------------------------------------ for subclasses
+    @abstractmethod
+    def _propose(self) -> Array:
+        """The next θ (shape ``(d,)``)."""
+
+    def _propose_batch(self, n: int) -> Array:
+        return np.stack([self._propose() for _ in range(n)])
+
+    def _observe(self, theta: Array, feedback: Array) -> None:  # noqa: B027 - optional hook
+        """Update internal state after a trial (default: nothing beyond the history)."""
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def _load_extra_state(self, extra: dict[str, Any]) -> None:  # noqa: B027 - optional hook
+        """Restore what :meth:`_extra_state` saved."""
+
+    def _count(self, event: str) -> None:
+        self.counters[event] = self.counters.get(event, 0) + 1
+
+
+def _tuples(config: dict[str, Any]) -> dict[str, Any]:
+    """JSON turns tuples into lists; frozen configs want tuples back."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}

@@ -1,0 +1,136 @@
+"""PoWER: Policy learning by Weighting Exploration with the Returns [CE §3.1, Eqs. 2–4].
+
+Readable top to bottom (paper-spec §2.4):
+
+1. Each trial explores around the current mean: θ_k = θ̄ + s ⊙ ξ, ξ ~ N(0, I).
+2. Its vector feedback is reduced to a scalar return, by default R = exp(−‖r − r_T‖) [CE Eq. 1].
+3. The importance sampler keeps the σ best trials of the whole history [CE Eqs. 3–4], and the
+   mean moves to θ̄ ← θ̄ + Σ (θ_k − θ̄) R_k / Σ R_k over them [CE Eq. 2].
+4. Optionally the exploration variance is re-estimated from the best trials with Kober's rule
+   s² = Σ R (θ_k − θ̄)² / Σ R, clipped to [0.1, 10] × s₀² (paper-spec §2.3). Off by default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from archer._validation import Array, SeedLike, at_least, positive
+from archer.learners.base import Learner, RewardFn, exp_distance_reward
+
+
+def power_update(mean: Array, thetas: Array, returns: Array, n_best: int) -> Array:
+    """The PoWER mean update with importance sampling [CE Eqs. 2–4].
+
+    θ_{n+1} = θ_n + ⟨(θ_k − θ_n) R_k⟩_w / ⟨R_k⟩_w, where ⟨·⟩_w sums over the ``n_best`` (σ)
+    trials with the highest returns among all past trials. θ_n cancels, so the result is the
+    return-weighted centroid of those trials (paper-spec §2.1).
+
+    Args:
+        mean: current mean θ_n, shape ``(d,)``.
+        thetas: all past trials' parameters, shape ``(n, d)``.
+        returns: their returns, shape ``(n,)``; must be positive (PoWER treats them as an
+            improper probability distribution).
+        n_best: σ; fewer are used while fewer trials exist.
+    """
+    if np.any(returns <= 0):
+        raise ValueError(f"PoWER needs positive returns, got min {returns.min()}")
+    top = np.argsort(-returns, kind="stable")[:n_best]  # ind(1), ind(2), …: best first
+    weights = returns[top]
+    return mean + weights @ (thetas[top] - mean) / weights.sum()
+
+
+def kober_variance(mean: Array, thetas: Array, returns: Array, n_best: int) -> Array:
+    """Kober's adaptive exploration: s² = Σ R (θ_k − θ̄)² / Σ R over the ``n_best`` best trials."""
+    top = np.argsort(-returns, kind="stable")[:n_best]
+    weights = returns[top]
+    variance: Array = weights @ (thetas[top] - mean) ** 2 / weights.sum()
+    return variance
+
+
+@dataclass(frozen=True)
+class PoWERConfig:
+    """PoWER's hyper-parameters, as calibrated in paper-spec §6–7 ([CE] gives none).
+
+    Attributes:
+        n_best: σ, the number of best past trials the importance sampler reuses; 4 [ours]
+            (Kober's sample code uses 10, which is slower here: paper-spec §6).
+        exploration_std: s, the constant exploration std per component; 0.15 m/s [ours].
+        adapt_variance: re-estimate s from the best trials (Kober's rule); off by default.
+        variance_best: how many best trials the variance estimate uses; 100 (Kober's sample).
+        variance_clip: bounds on the adapted variance relative to s₀²; (0.1, 10) (Kober's sample).
+    """
+
+    n_best: int = 4
+    exploration_std: float = 0.15
+    adapt_variance: bool = False
+    variance_best: int = 100
+    variance_clip: tuple[float, float] = (0.1, 10.0)
+
+    def __post_init__(self) -> None:
+        at_least(self.n_best, 1, "n_best")
+        positive(self.exploration_std, "exploration_std")
+        at_least(self.variance_best, 2, "variance_best")
+        low, high = self.variance_clip
+        positive(low, "variance_clip[0]")
+        if not high >= low:
+            raise ValueError(f"variance_clip must be (low, high) with high >= low, got {self.variance_clip}")
+
+
+class PoWER(Learner):
+    """PoWER with importance sampling over the σ best trials [CE §3.1].
+
+    It receives the same vector feedback as every learner and reduces it with ``reward``
+    (``reward(feedback, target) -> float``, default the paper's exp(−‖r − r_T‖)).
+    """
+
+    Config: ClassVar[type] = PoWERConfig
+    name: ClassVar[str] = "power"
+    config: PoWERConfig
+
+    def __init__(
+        self,
+        theta0: ArrayLike,
+        target: ArrayLike | None = None,
+        *,
+        seed: SeedLike = None,
+        reward: RewardFn = exp_distance_reward,
+        config: PoWERConfig | None = None,
+        **options: Any,
+    ) -> None:
+        super().__init__(theta0, target, seed=seed, config=config, **options)
+        if not callable(reward):
+            raise TypeError(f"reward must be callable, got {reward!r}")
+        self.reward = reward
+        self.mean = self.theta0.copy()
+        self.std = np.full(self.theta0.size, self.config.exploration_std)
+        self._returns: list[float] = []
+
+    def _propose(self) -> Array:
+        return self.mean + self.std * self.rng.standard_normal(self.mean.size)
+
+    def _observe(self, theta: Array, feedback: Array) -> None:
+        assert self.target is not None
+        value = float(self.reward(feedback, self.target))
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"reward must return a finite positive number, got {value!r}")
+        self._returns.append(value)
+        thetas, returns = np.array(self._thetas), np.array(self._returns)
+        old_mean = self.mean
+        self.mean = power_update(old_mean, thetas, returns, self.config.n_best)
+        if self.config.adapt_variance:
+            s0_sq = self.config.exploration_std**2
+            var = kober_variance(old_mean, thetas, returns, self.config.variance_best)
+            low, high = self.config.variance_clip
+            self.std = np.sqrt(np.clip(var, low * s0_sq, high * s0_sq))
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {"mean": self.mean.tolist(), "std": self.std.tolist(), "returns": self._returns}
+
+    def _load_extra_state(self, extra: dict[str, Any]) -> None:
+        self.mean = np.array(extra["mean"], dtype=float)
+        self.std = np.array(extra["std"], dtype=float)
+        self._returns = [float(r) for r in extra["returns"]]
