@@ -4,6 +4,7 @@ ARCHER (vector regression on the feedback) and PoWER (EM policy search on a scal
 after Kormushev & Caldwell, with the paper's simulated archery task.
 """
 
+from archer.experiments.journal import Session
 from archer.experiments.session import SessionResult, run_session
 from archer.learners import ARCHER, ARCHERConfig, Learner, PoWER, PoWERConfig
 from archer.tasks import ArcheryTask, Outcome
@@ -18,6 +19,7 @@ __all__ = [
     "Outcome",
     "PoWER",
     "PoWERConfig",
+    "Session",
     "SessionResult",
     "__version__",
     "run_session",

@@ -37,6 +37,11 @@ def _root(
     """Learning to aim from multidimensional feedback."""
 
 
+from archer.cli.session import register as _register_session  # noqa: E402
+
+_register_session(app)
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``archer`` and ``python -m archer``."""
     try:

@@ -1,0 +1,202 @@
+"""``archer session ...``: run ARCHER one real trial at a time from a terminal.
+
+A session NAME lives in the journal file ``NAME.archer.db`` inside ``--dir`` (default
+``$ARCHER_HOME``, else the current folder); NAME may also be a path. Every command reads the
+journal afresh, so any command can be re-run after a crash and continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+from typer.core import TyperCommand
+
+from archer.experiments.journal import Session, session_path
+
+
+class _OneLineErrors(TyperCommand):
+    """Report a usage error (missing value, extra argument) as one line, like any bad value.
+
+    The error class is matched by name: recent typer vendors its own copy of click.
+    """
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        try:
+            return super().parse_args(ctx, args)
+        except Exception as exc:
+            if not any(c.__name__ == "UsageError" for c in type(exc).__mro__):
+                raise
+            raise ValueError(f"{ctx.command_path}: {exc.format_message()}") from None  # type: ignore[attr-defined]
+
+
+session_app = typer.Typer(
+    name="session",
+    help="In-the-loop sessions: every trial is journaled before the next θ is shown.",
+    no_args_is_help=True,
+)
+_command = session_app.command
+
+_CSV = typer.Option(..., "--csv", help="CSV file to write (one row per trial).")
+_DIR = typer.Option(
+    None, "--dir", help="Folder of the session journals [default: $ARCHER_HOME or .]"
+)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``archer session ...`` to the root command."""
+    app.add_typer(session_app, name="session")
+
+
+def _open(name: str, directory: Path | None) -> Session:
+    return Session.open(session_path(name, directory))
+
+
+def _numbers(text: str, option: str) -> list[float]:
+    """Parse ``"4,0.3,2.2"`` (commas or spaces) into finite floats, naming the option."""
+    parts = [p for p in text.replace(",", " ").split() if p]
+    values = []
+    for part in parts:
+        try:
+            values.append(float(part))
+        except ValueError:
+            raise ValueError(f"{option} must be numbers, got {part!r} in {text!r}") from None
+    bad = [v for v in values if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"{option} must be finite numbers, got {bad[0]} in {text!r}")
+    if not values:
+        raise ValueError(f"{option} must have at least one number, got {text!r}")
+    return values
+
+
+def _fmt(values: Any) -> str:
+    return "(" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + ")"
+
+
+def _show_next(session: Session, theta: Any) -> None:
+    typer.echo(f"trial {session.pending_trial}: theta = {_fmt(theta)}")
+
+
+@_command(cls=_OneLineErrors)
+def start(
+    name: str = typer.Argument(
+        ..., metavar="NAME", help="Session name (or path); the journal is NAME.archer.db."
+    ),
+    learner: str = typer.Option("archer", "--learner", help="archer or power."),
+    theta0: str | None = typer.Option(
+        None, "--theta0", help="Start parameters, e.g. '4,0.3,2.2' [default: the archery θ₀]."
+    ),
+    dim: int = typer.Option(3, "--dim", help="Number of parameters in θ (3 for a bow)."),
+    target: str | None = typer.Option(None, "--target", help="Desired hit 'X,Y' [default: 0,0]."),
+    seed: int | None = typer.Option(None, "--seed", help="Seed [default: fresh, stored]."),
+    directory: Path | None = _DIR,
+) -> None:
+    """Create a session and print the first θ to execute."""
+    if dim < 1:
+        raise ValueError(f"--dim must be at least 1, got {dim}")
+    if theta0 is None and dim != 3:
+        raise ValueError(f"--theta0 is required when --dim is {dim} (the default θ₀ has 3 values)")
+    start_theta = None if theta0 is None else _numbers(theta0, "--theta0")
+    if start_theta is not None and len(start_theta) != dim:
+        raise ValueError(
+            f"--theta0 must have {dim} numbers (--dim), got {len(start_theta)}: {theta0!r}"
+        )
+    goal = None if target is None else _numbers(target, "--target")
+    if goal is not None and len(goal) != 2:
+        raise ValueError(f"--target must be two numbers X,Y, got {len(goal)}: {target!r}")
+    path = session_path(name, directory)
+    with Session.create(path, learner=learner, theta0=start_theta, target=goal, seed=seed) as s:
+        typer.echo(
+            f"session {name!r} created in {path} (learner {learner}, seed {s.config['seed']})"
+        )
+        _show_next(s, s.next_theta())
+
+
+@_command("next", cls=_OneLineErrors)
+def next_theta(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    directory: Path | None = _DIR,
+) -> None:
+    """Print the θ to execute now (the same until a hit is recorded)."""
+    with _open(name, directory) as s:
+        _show_next(s, s.next_theta())
+
+
+@_command(cls=_OneLineErrors)
+def record(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    hit: tuple[str, str] = typer.Option(..., "--hit", help="The hit X Y relative to the centre."),
+    trial: int | None = typer.Option(
+        None, "--trial", help="Refuse unless this is the pending trial."
+    ),
+    directory: Path | None = _DIR,
+) -> None:
+    """Record the hit of the pending trial and print the next θ."""
+    x, y = (_numbers(v, "--hit") for v in hit)
+    if len(x) != 1 or len(y) != 1:
+        raise ValueError(f"--hit must be two numbers X Y, got {' '.join(hit)!r}")
+    with _open(name, directory) as s:
+        number = s.pending_trial if trial is None else trial
+        theta = s.record([x[0], y[0]], trial=number)
+        done = s.trials[-1]
+        typer.echo(
+            f"trial {done.trial} recorded: hit {_fmt(done.feedback)}, distance {done.distance:.4g}"
+        )
+        _show_next(s, theta)
+
+
+@_command(cls=_OneLineErrors)
+def undo(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    trial: int | None = typer.Option(None, "--trial", help="Refuse unless this is the last trial."),
+    directory: Path | None = _DIR,
+) -> None:
+    """Remove the last recorded trial (a mistyped hit); its θ is shown again."""
+    with _open(name, directory) as s:
+        removed = s.undo(trial=trial)
+        typer.echo(f"trial {removed.trial} removed (hit {_fmt(removed.feedback)})")
+        _show_next(s, s.next_theta())
+
+
+@_command(cls=_OneLineErrors)
+def status(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    directory: Path | None = _DIR,
+) -> None:
+    """Show the trials so far, the current best and the pending θ."""
+    with _open(name, directory) as s:
+        table = Table(title=f"session {name} ({s.learner_name}, seed {s.config['seed']})")
+        for column in ("trial", "theta", "hit", "distance"):
+            table.add_column(column, justify="right")
+        best = s.best
+        for t in s.trials:
+            style = "bold green" if best is not None and t.trial == best.trial else None
+            table.add_row(
+                str(t.trial), _fmt(t.theta), _fmt(t.feedback), f"{t.distance:.4g}", style=style
+            )
+        table.add_row(str(s.pending_trial), _fmt(s.next_theta()), "pending", "", style="dim")
+        console = Console()
+        console.print(table)
+        if best is None:
+            console.print("no trial recorded yet")
+        else:
+            console.print(
+                f"best: trial {best.trial}, theta {_fmt(best.theta)}, distance {best.distance:.4g}"
+            )
+
+
+@_command(cls=_OneLineErrors)
+def export(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    csv: Path = _CSV,
+    directory: Path | None = _DIR,
+) -> None:
+    """Write the recorded trials to a CSV file."""
+    with _open(name, directory) as s:
+        out = s.export_csv(csv)
+        typer.echo(f"{len(s.trials)} trials written to {out}")

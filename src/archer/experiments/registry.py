@@ -1,0 +1,32 @@
+"""Learners by name, so that a journal, the CLI and :func:`archer.optimize` can rebuild them."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from archer._validation import SeedLike
+from archer.learners import ARCHER, Learner, PoWER
+
+LEARNERS: dict[str, type[Learner]] = {ARCHER.name: ARCHER, PoWER.name: PoWER}
+"""The learners a session can be built from, by their ``name``."""
+
+
+def learner_class(name: str) -> type[Learner]:
+    """The learner class called ``name`` (``"archer"`` or ``"power"``)."""
+    if not isinstance(name, str) or name not in LEARNERS:
+        raise ValueError(f"unknown learner {name!r}; choose one of {sorted(LEARNERS)}")
+    return LEARNERS[name]
+
+
+def make_learner(
+    name: str,
+    theta0: ArrayLike,
+    target: ArrayLike | None = None,
+    *,
+    seed: SeedLike = None,
+    **options: Any,
+) -> Learner:
+    """Build the learner called ``name`` with its hyper-parameters given as keywords."""
+    return learner_class(name)(theta0, target, seed=seed, **options)
