@@ -411,6 +411,8 @@ def _journal_error(exc: sqlite3.Error, path: Path) -> JournalError:
     text = str(exc)
     if "locked" in text or "busy" in text:
         return JournalError(f"{path} is locked by another process; try again ({text})")
+    if "not a database" in text:
+        return JournalError(f"{path} is not an archer session journal ({text})")
     return JournalError(f"{path}: {text}")
 
 
