@@ -5,6 +5,7 @@ after Kormushev & Caldwell, with the paper's simulated archery task.
 """
 
 from archer.experiments.journal import Session
+from archer.experiments.optimize import OptimizeResult, optimize
 from archer.experiments.session import SessionResult, run_session
 from archer.learners import ARCHER, ARCHERConfig, Learner, PoWER, PoWERConfig
 from archer.tasks import ArcheryTask, Outcome
@@ -16,11 +17,13 @@ __all__ = [
     "ARCHERConfig",
     "ArcheryTask",
     "Learner",
+    "OptimizeResult",
     "Outcome",
     "PoWER",
     "PoWERConfig",
     "Session",
     "SessionResult",
     "__version__",
+    "optimize",
     "run_session",
 ]

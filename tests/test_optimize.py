@@ -1,0 +1,77 @@
+"""``archer.optimize`` and the worked non-archery example (examples/throw_arm.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import archer
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("throw_arm", ROOT / "examples" / "throw_arm.py")
+assert spec is not None and spec.loader is not None
+throw_arm = importlib.util.module_from_spec(spec)
+sys.modules["throw_arm"] = throw_arm  # dataclasses look their module up
+spec.loader.exec_module(throw_arm)
+
+
+def test_optimize_hits_a_linear_target_exactly_at_the_first_regression():
+    a = np.array([[1.0, 2.0, 0.0], [0.0, 1.0, -1.0]])
+    res = archer.optimize(lambda th: a @ th, [0.0, 0.0, 0.0], target=[1.0, 2.0], trials=4, seed=1)
+    assert res.trial == 4 and res.distance < 1e-12 and res.stop_reason == "budget"
+    assert np.allclose(a @ res.theta, [1.0, 2.0]) and res.n_trials == 4
+    assert res.history.thetas.shape == (4, 3) and res.learner.n_told == 4
+
+
+def test_optimize_stops_within_and_reports_why():
+    res = archer.optimize(lambda th: th**3 - 1.0, [0.5, 1.5], stop_within=1e-3, seed=0)
+    assert res.stop_reason == "within" and res.distance < 1e-3 and res.n_trials == res.trial
+
+
+def test_optimize_runs_power_and_passes_options():
+    res = archer.optimize(lambda th: th, [0.3, 0.3], learner="power", trials=20, seed=0, n_best=2)
+    assert res.learner.name == "power" and res.learner.config.n_best == 2
+    assert res.distance == res.history.distances.min()
+
+
+def test_optimize_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="unknown learner 'bfgs'"):
+        archer.optimize(lambda th: th, [1.0], learner="bfgs")
+    with pytest.raises(ValueError, match="trials must be at least 1"):
+        archer.optimize(lambda th: th, [1.0], trials=0)
+    with pytest.raises(ValueError, match="feedback returned by the task contains a non-finite"):
+        archer.optimize(lambda th: th * np.nan, [1.0], seed=0)
+
+
+def test_the_arm_drops_the_ball_from_the_hand_when_it_does_not_move():
+    arm = throw_arm.ThrowingArm()
+    hand, velocity = arm.release(np.zeros(3))
+    assert np.allclose(velocity, 0.0) and hand[2] == pytest.approx(1.0 + 0.35 + 0.3 * np.sqrt(0.5))
+    assert np.allclose(arm.landing(np.zeros(3)), hand[:2])
+    assert arm.landing([0.0, 2.0, 2.0])[1] == 0.0  # no turn, no lateral miss
+    assert (
+        arm.landing([0.0, 3.0, 3.0])[0] > arm.landing([0.0, 2.0, 2.0])[0]
+    )  # faster throws farther
+
+
+def test_archer_learns_the_throw_in_a_few_trials():
+    arm = throw_arm.ThrowingArm()
+    res = archer.optimize(arm.landing, arm.theta0, target=throw_arm.GOAL, stop_within=0.02, seed=0)
+    assert res.stop_reason == "within" and res.trial <= 10
+    assert np.linalg.norm(arm.landing(res.theta) - throw_arm.GOAL) < 0.02
+    firsts = throw_arm.compare(sessions=5)
+    assert np.all(firsts["archer"] <= 10)
+
+
+def test_the_example_runs_as_a_script():
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    cmd = [sys.executable, str(ROOT / "examples" / "throw_arm.py"), "--sessions", "3"]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "stop: within" in done.stdout and "archer" in done.stdout.splitlines()[-2]
