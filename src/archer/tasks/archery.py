@@ -15,15 +15,16 @@ the best trials and no NaN can appear.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, finite_array, positive, vector
+from archer._validation import Array
 from archer.tasks.base import Outcome
+from archer.tasks.geometry import DEFAULT_THETA0, ArcheryGeometry
 
-DEFAULT_THETA0 = (4.0, 0.3, 2.2)  # m/s; a 0.32 m miss (paper-spec §7, [ours])
+__all__ = ["DEFAULT_THETA0", "ArcheryTask", "ballistic_hit"]
 
 
 def ballistic_hit(
@@ -49,7 +50,7 @@ def ballistic_hit(
 
 
 @dataclass(frozen=True)
-class ArcheryTask:
+class ArcheryTask(ArcheryGeometry):
     """The simulated archery task of [CE §4.1], with the defaults of paper-spec §7.
 
     Attributes:
@@ -66,53 +67,10 @@ class ArcheryTask:
             the hand-vector parameterisation of paper-spec §1.5: θ = p_bow − p_string in metres
             and the launch velocity is k·θ (direction from the hands, speed proportional to the
             draw). The learning problem is the same up to the linear scale k.
+
+    The fields, their checks, ``theta0``, ``velocity()`` and the sizes come from
+    :class:`~archer.tasks.geometry.ArcheryGeometry`, shared with the drag task.
     """
-
-    distance: float = 2.2
-    gravity: float = 9.81
-    target_height: float = 0.0
-    face_diameter: float = 0.5
-    success_radius: float = 0.05
-    min_forward_speed: float = 0.05
-    miss_feedback: tuple[float, float] = (0.0, -10.0)
-    hand_gain: float | None = None
-    theta0: Array = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        positive(self.distance, "distance")
-        positive(self.gravity, "gravity", allow_zero=True)
-        finite_array(self.target_height, "target_height")
-        positive(self.face_diameter, "face_diameter")
-        positive(self.success_radius, "success_radius")
-        positive(self.min_forward_speed, "min_forward_speed")
-        vector(self.miss_feedback, "miss_feedback", size=2)
-        if self.hand_gain is not None:
-            positive(self.hand_gain, "hand_gain")
-        theta0 = np.array(DEFAULT_THETA0) / (self.hand_gain or 1.0)
-        theta0.setflags(write=False)
-        object.__setattr__(self, "theta0", theta0)
-
-    @property
-    def theta_dim(self) -> int:
-        """Size of θ (3)."""
-        return 3
-
-    @property
-    def feedback_dim(self) -> int:
-        """Size of the feedback vector (2)."""
-        return 2
-
-    @property
-    def face_radius(self) -> float:
-        """Radius of the target face, metres."""
-        return self.face_diameter / 2
-
-    def velocity(self, theta: ArrayLike) -> Array:
-        """Launch velocity (m/s) for θ, shape ``(..., 3)``, after checking θ."""
-        arr = finite_array(theta, "theta")
-        if arr.ndim not in (1, 2) or arr.shape[-1] != 3:
-            raise ValueError(f"theta must have shape (3,) or (k, 3), got {arr.shape}")
-        return arr * self.hand_gain if self.hand_gain is not None else arr
 
     def evaluate(self, theta: ArrayLike) -> Outcome:
         """Shoot θ (shape ``(3,)``) or a batch of θ (shape ``(k, 3)``) and report the hits."""
@@ -140,7 +98,7 @@ class ArcheryTask:
         if v[0] > self.min_forward_speed:
             t_end = self.distance / v[0]
         else:
-            t_end = min(self.distance / self.min_forward_speed, 2.0)
+            t_end = self._miss_duration()
         t = np.linspace(0.0, t_end, n_points)[:, None]
         points = v[None, :] * t
         points[:, 2] -= 0.5 * self.gravity * t[:, 0] ** 2

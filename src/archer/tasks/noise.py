@@ -1,0 +1,167 @@
+"""Noise wrappers that work around any task: observation noise, control noise, bow variability.
+
+[CE §4.2] names the reasons the real robot needed more trials than the simulation: measurement
+uncertainties, robot control errors and physical bow variability (paper-spec §5.4). Each is a
+wrapper around anything with ``evaluate(theta) -> Outcome``; they nest, e.g.
+``ObservationNoise(ControlNoise(ArcheryTask(), 0.02, seed=1), 0.005, seed=2)``.
+
+- :class:`ObservationNoise`: the feedback is observed with Gaussian error, r̃ = r + σ_r ε.
+- :class:`ControlNoise`: the executed θ is θ + σ_θ ε (a robot's control error).
+- :class:`BowVariability`: the executed θ is g·θ with a per-shot gain g = exp(σ_g ε), so the
+  launch speed varies from shot to shot while the direction does not.
+
+ε ~ N(0, I) is drawn from the wrapper's own ``numpy.random.Generator`` (give it the session's
+stream): one draw per row, so a batch of k θ draws exactly what k single calls would.
+:meth:`noiseless` gives the noise-free outcome of the *commanded* θ through the whole chain,
+which is what a benchmark judges success on.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from archer._validation import Array, SeedLike, as_rng, finite_array, positive
+from archer.tasks.base import Outcome, Task
+
+
+def noiseless_outcome(task: Task, theta: ArrayLike) -> Outcome:
+    """The noise-free outcome of ``theta``: ``task.noiseless`` where it exists, else ``evaluate``."""
+    method = getattr(task, "noiseless", None)
+    return method(theta) if callable(method) else task.evaluate(theta)
+
+
+class NoiseWrapper(ABC):
+    """Common part of the wrappers: the wrapped task, the stream and the pass-through attributes.
+
+    Attributes:
+        task: the wrapped task.
+        rng: the stream the noise is drawn from.
+    """
+
+    def __init__(self, task: Task, seed: SeedLike = None) -> None:
+        if not callable(getattr(task, "evaluate", None)):
+            raise TypeError(f"task must have an evaluate(theta) method, got {task!r}")
+        self.task = task
+        self.rng = as_rng(seed)
+
+    @abstractmethod
+    def evaluate(self, theta: ArrayLike) -> Outcome:
+        """Shoot θ (shape ``(d,)``) or a batch (``(k, d)``) with this wrapper's noise."""
+
+    def noiseless(self, theta: ArrayLike) -> Outcome:
+        """The outcome of the commanded θ with every noise of the chain switched off."""
+        return noiseless_outcome(self.task, theta)
+
+    @property
+    def theta0(self) -> Array:
+        """The wrapped task's start θ₀."""
+        return self._inner("theta0")  # type: ignore[no-any-return]
+
+    @property
+    def theta_dim(self) -> int:
+        """The wrapped task's size of θ."""
+        return int(self._inner("theta_dim"))
+
+    @property
+    def feedback_dim(self) -> int:
+        """The wrapped task's size of the feedback."""
+        return int(self._inner("feedback_dim"))
+
+    @property
+    def success_radius(self) -> float:
+        """The wrapped task's success radius."""
+        return float(self._inner("success_radius"))
+
+    def _inner(self, name: str) -> Any:
+        if not hasattr(self.task, name):
+            raise AttributeError(f"the wrapped task {self.task!r} has no attribute {name!r}")
+        return getattr(self.task, name)
+
+    def _normal(self, shape: tuple[int, ...]) -> Array:
+        return self.rng.standard_normal(shape)
+
+
+class ObservationNoise(NoiseWrapper):
+    """Feedback observed with Gaussian error: r̃ = r + σ_r ε (paper-spec §5.4, "measurement").
+
+    A shot that never reached the target keeps its penalty feedback unchanged (the noise is still
+    drawn, so the stream does not depend on which shots reach).
+
+    Args:
+        task: the wrapped task.
+        std: σ_r, in the feedback's units (metres for archery), ≥ 0.
+        seed: the stream (an int, a ``SeedSequence`` or the session's ``Generator``).
+    """
+
+    def __init__(self, task: Task, std: float, seed: SeedLike = None) -> None:
+        positive(std, "std", allow_zero=True)
+        super().__init__(task, seed)
+        self.std = float(std)
+
+    def observe(self, out: Outcome) -> Outcome:
+        """The noisy observation of a true outcome (one or a batch), drawing from the stream."""
+        feedback = np.asarray(out.feedback, dtype=float)
+        reached = np.asarray(out.reached, dtype=bool)
+        noise = self.std * self._normal(feedback.shape)
+        noisy = np.where(reached[..., None], feedback + noise, feedback)
+        return Outcome(feedback=noisy, distance=np.linalg.norm(noisy, axis=-1), reached=reached)
+
+    def evaluate(self, theta: ArrayLike) -> Outcome:
+        """Shoot θ (one or a batch) and observe each hit with noise."""
+        return self.observe(self.task.evaluate(theta))
+
+
+class ControlNoise(NoiseWrapper):
+    """The executed θ is θ + σ_θ ε (paper-spec §5.4, "robot control errors").
+
+    Args:
+        task: the wrapped task.
+        std: σ_θ, in θ's units (m/s for the velocity θ, metres in hand-vector mode), ≥ 0.
+        seed: the stream.
+    """
+
+    def __init__(self, task: Task, std: float, seed: SeedLike = None) -> None:
+        positive(std, "std", allow_zero=True)
+        super().__init__(task, seed)
+        self.std = float(std)
+
+    def perturb(self, theta: ArrayLike) -> Array:
+        """The executed θ for the commanded θ (one or a batch), drawing from the stream."""
+        arr = finite_array(theta, "theta")
+        return arr + self.std * self._normal(arr.shape)
+
+    def evaluate(self, theta: ArrayLike) -> Outcome:
+        """Execute θ (one or a batch) with control noise."""
+        return self.task.evaluate(self.perturb(theta))
+
+
+class BowVariability(NoiseWrapper):
+    """Per-shot bow gain: the executed θ is g·θ, g = exp(σ_g ε) (paper-spec §5.4, "bow").
+
+    The gain scales the launch velocity (in both θ modes), so the speed varies by about σ_g
+    relative from shot to shot and the direction stays; the log-normal form [ours] keeps g > 0.
+
+    Args:
+        task: the wrapped task.
+        gain_std: σ_g, relative (0.02 is a 2 % spread in speed), ≥ 0.
+        seed: the stream.
+    """
+
+    def __init__(self, task: Task, gain_std: float, seed: SeedLike = None) -> None:
+        positive(gain_std, "gain_std", allow_zero=True)
+        super().__init__(task, seed)
+        self.gain_std = float(gain_std)
+
+    def perturb(self, theta: ArrayLike) -> Array:
+        """The executed θ for the commanded θ (one or a batch), drawing one gain per row."""
+        arr = finite_array(theta, "theta")
+        gain = np.exp(self.gain_std * self._normal(arr.shape[:-1]))
+        return arr * np.asarray(gain)[..., None]
+
+    def evaluate(self, theta: ArrayLike) -> Outcome:
+        """Execute θ (one or a batch) with a random bow gain per shot."""
+        return self.task.evaluate(self.perturb(theta))
