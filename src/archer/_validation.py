@@ -25,7 +25,9 @@ def as_rng(seed: SeedLike) -> np.random.Generator:
     if isinstance(seed, bool) or not (
         seed is None or isinstance(seed, int | np.integer | np.random.SeedSequence)
     ):
-        raise TypeError(f"seed must be an int, a numpy Generator, a SeedSequence or None, got {seed!r}")
+        raise TypeError(
+            f"seed must be an int, a numpy Generator, a SeedSequence or None, got {seed!r}"
+        )
     if isinstance(seed, int | np.integer) and seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed}")
     return np.random.default_rng(seed)

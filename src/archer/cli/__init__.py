@@ -37,6 +37,11 @@ def _root(
     """Learning to aim from multidimensional feedback."""
 
 
+from archer.cli import reproduce as _reproduce  # noqa: E402
+
+_reproduce.register(app)
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``archer`` and ``python -m archer``."""
     try:

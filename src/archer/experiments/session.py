@@ -25,6 +25,7 @@ class SessionResult:
         reached: ``False`` where the shot never produced a real outcome, shape ``(T,)``.
         target: the learner's target r_T.
         counters: how often each of the learner's safeguards fired (e.g. ``tie_breaks``).
+        events: per trial, the names of the safeguards that fired while the learner proposed it.
         stop_reason: ``"budget"`` (all trials used) or ``"within"`` (stopped at ``stop_within``).
     """
 
@@ -35,6 +36,7 @@ class SessionResult:
     reached: Array
     target: Array
     counters: dict[str, int] = field(default_factory=dict)
+    events: tuple[tuple[str, ...], ...] = ()
     stop_reason: str = "budget"
 
     @property
@@ -47,6 +49,11 @@ class SessionResult:
         positive(radius, "radius")
         hits = np.flatnonzero(self.distances < radius)
         return int(hits[0]) + 1 if hits.size else None
+
+    def fired_before_first_hit(self, event: str, radius: float = 0.05) -> bool:
+        """Whether safeguard ``event`` fired on a trial up to the first hit (or at all, if none)."""
+        last = self.first_hit(radius) or self.n_trials
+        return any(event in fired for fired in self.events[:last])
 
     def best_so_far(self) -> Array:
         """Running minimum of the distance, shape ``(T,)``."""
@@ -72,10 +79,12 @@ def run_session(
     if stop_within is not None:
         positive(stop_within, "stop_within")
     task = as_task(task)
-    thetas, feedback, reached = [], [], []
+    thetas, feedback, reached, events = [], [], [], []
     stop_reason = "budget"
     for _ in range(trials):
+        before = dict(learner.counters)
         theta = learner.ask()
+        events.append(tuple(k for k, v in learner.counters.items() if v > before.get(k, 0)))
         outcome = task.evaluate(theta)
         learner.tell(theta, outcome.feedback)
         thetas.append(theta)
@@ -95,5 +104,6 @@ def run_session(
         reached=np.array(reached),
         target=learner.target.copy(),
         counters=dict(learner.counters),
+        events=tuple(events),
         stop_reason=stop_reason,
     )

@@ -68,7 +68,9 @@ class Learner(ABC):
             raise TypeError("pass hyper-parameters either as config= or as keywords, not both")
         self.config = config if config is not None else self.Config(**options)
         if not isinstance(self.config, self.Config):
-            raise TypeError(f"config must be a {self.Config.__name__}, got {type(self.config).__name__}")
+            raise TypeError(
+                f"config must be a {self.Config.__name__}, got {type(self.config).__name__}"
+            )
         self.theta0 = vector(theta0, "theta0")
         self.target: Array | None = None if target is None else vector(target, "target")
         self.rng = as_rng(seed)
@@ -155,9 +157,11 @@ class Learner(ABC):
         bit_generator.state = rng_state
         learner.rng = np.random.Generator(bit_generator)
         for theta, fb in zip(state["thetas"], state["feedback"], strict=True):
+            fb_arr = np.array(fb, dtype=float)
+            target = learner.target if learner.target is not None else np.zeros_like(fb_arr)
             learner._thetas.append(np.array(theta, dtype=float))
-            learner._feedback.append(np.array(fb, dtype=float))
-            learner._distances.append(float(np.linalg.norm(learner._feedback[-1] - learner.target)))
+            learner._feedback.append(fb_arr)
+            learner._distances.append(float(np.linalg.norm(fb_arr - target)))
         learner.counters = dict(state["counters"])
         learner._load_extra_state(state["extra"])
         return learner

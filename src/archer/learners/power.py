@@ -77,7 +77,9 @@ class PoWERConfig:
         low, high = self.variance_clip
         positive(low, "variance_clip[0]")
         if not high >= low:
-            raise ValueError(f"variance_clip must be (low, high) with high >= low, got {self.variance_clip}")
+            raise ValueError(
+                f"variance_clip must be (low, high) with high >= low, got {self.variance_clip}"
+            )
 
 
 class PoWER(Learner):

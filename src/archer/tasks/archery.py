@@ -42,7 +42,7 @@ def ballistic_hit(
         centre, ``r = (v_y t*, v_z t* − ½ g t*² − h)`` with ``t* = D / v_x``.
     """
     t = distance / velocity[..., 0]
-    out = np.empty(velocity.shape[:-1] + (2,))
+    out = np.empty((*velocity.shape[:-1], 2))
     out[..., 0] = velocity[..., 1] * t
     out[..., 1] = (velocity[..., 2] - 0.5 * gravity * t) * t - height
     return out, t

@@ -68,7 +68,8 @@ class FunctionTask:
             self._dim = feedback.size
         elif feedback.size != self._dim:
             raise ValueError(
-                f"the task returned feedback of size {feedback.size}, earlier calls returned {self._dim}"
+                f"the task returned feedback of size {feedback.size}, "
+                f"earlier calls returned {self._dim}"
             )
         return Outcome(
             feedback=feedback,
@@ -78,7 +79,7 @@ class FunctionTask:
 
 
 def as_task(task: Task | Callable[[Array], ArrayLike]) -> Task:
-    """Return ``task`` itself if it has ``evaluate``, else wrap the callable in :class:`FunctionTask`."""
-    if hasattr(task, "evaluate"):
-        return task  # type: ignore[return-value]
-    return FunctionTask(task)  # type: ignore[arg-type]
+    """Return ``task`` itself if it has ``evaluate``, else wrap the callable in a FunctionTask."""
+    if isinstance(task, Task):
+        return task
+    return FunctionTask(task)
