@@ -28,13 +28,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from archer._validation import Array, at_least, positive, vector
 from archer.tasks.base import Outcome
 from archer.tasks.geometry import ArcheryGeometry
 
 Vec3 = tuple[Array, Array, Array]
+Mask = NDArray[np.bool_]
 
 
 def drag_acceleration(velocity: Vec3, drag: float, wind: Array, gravity: float) -> Vec3:
@@ -57,9 +58,7 @@ def rk4_time_step(
     v4 = (vel[0] + h * a3[0], vel[1] + h * a3[1], vel[2] + h * a3[2])
     a4 = drag_acceleration(v4, drag, wind, gravity)
     h6 = h / 6.0
-    new_pos = tuple(
-        pos[i] + h6 * (vel[i] + 2.0 * (v2[i] + v3[i]) + v4[i]) for i in range(3)
-    )
+    new_pos = tuple(pos[i] + h6 * (vel[i] + 2.0 * (v2[i] + v3[i]) + v4[i]) for i in range(3))
     new_vel = tuple(vel[i] + h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i]) for i in range(3))
     return new_pos, new_vel  # type: ignore[return-value]
 
@@ -92,7 +91,7 @@ def drag_hit(
     steps: int = 20,
     min_forward_speed: float = 0.05,
     max_flight_steps: int = 1000,
-) -> tuple[Array, Array, Array]:
+) -> tuple[Array, Array, Mask]:
     """Hit points of shots under quadratic drag and wind on the plane x = ``distance``.
 
     Args:
@@ -173,7 +172,7 @@ class DragArcheryTask(ArcheryGeometry):
         at_least(self.max_flight_steps, self.steps, "max_flight_steps")
         object.__setattr__(self, "wind", tuple(float(w) for w in self.wind))
 
-    def _hit(self, velocity: Array) -> tuple[Array, Array, Array]:
+    def _hit(self, velocity: Array) -> tuple[Array, Array, Mask]:
         return drag_hit(
             velocity,
             self.distance,

@@ -29,7 +29,7 @@ from archer.tasks.base import Outcome, Task
 
 
 def noiseless_outcome(task: Task, theta: ArrayLike) -> Outcome:
-    """The noise-free outcome of ``theta``: ``task.noiseless`` where it exists, else ``evaluate``."""
+    """The noise-free outcome of ``theta``: ``task.noiseless`` if it has one, else ``evaluate``."""
     method = getattr(task, "noiseless", None)
     return method(theta) if callable(method) else task.evaluate(theta)
 
@@ -59,7 +59,7 @@ class NoiseWrapper(ABC):
     @property
     def theta0(self) -> Array:
         """The wrapped task's start θ₀."""
-        return self._inner("theta0")  # type: ignore[no-any-return]
+        return self._inner("theta0")
 
     @property
     def theta_dim(self) -> int:

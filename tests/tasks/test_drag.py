@@ -25,7 +25,12 @@ def reference_hit(v0, drag, wind, distance=2.2, gravity=9.81):
 
     plane.terminal, plane.direction = True, 1
     sol = solve_ivp(
-        rhs, (0.0, 60.0), np.r_[0.0, 0.0, 0.0, v0], method="DOP853", rtol=1e-10, atol=1e-12,
+        rhs,
+        (0.0, 60.0),
+        np.r_[0.0, 0.0, 0.0, v0],
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-12,
         events=plane,
     )
     assert sol.status == 1, "the reference shot must reach the plane"
@@ -136,14 +141,23 @@ def test_trajectory_ends_on_the_hit_point():
 def test_geometry_fields_are_shared_with_the_closed_form_task():
     names = [f.name for f in dataclasses.fields(ArcheryTask)]
     assert names == [
-        "distance", "gravity", "target_height", "face_diameter", "success_radius",
-        "min_forward_speed", "miss_feedback", "hand_gain", "theta0",
+        "distance",
+        "gravity",
+        "target_height",
+        "face_diameter",
+        "success_radius",
+        "min_forward_speed",
+        "miss_feedback",
+        "hand_gain",
+        "theta0",
     ]
     drag_names = [f.name for f in dataclasses.fields(DragArcheryTask)]
     assert drag_names == [*names, "drag", "wind", "steps", "max_flight_steps"]
     assert repr(ArcheryTask()).startswith("ArcheryTask(distance=2.2, gravity=9.81,")
     np.testing.assert_array_equal(DragArcheryTask().theta0, ArcheryTask().theta0)
-    assert DragArcheryTask() == DragArcheryTask() and DragArcheryTask() != DragArcheryTask(drag=0.01)
+    assert DragArcheryTask() == DragArcheryTask() and DragArcheryTask() != DragArcheryTask(
+        drag=0.01
+    )
 
 
 @pytest.mark.parametrize(

@@ -78,7 +78,9 @@ def test_a_shared_generator_is_the_stream_the_noise_comes_from():
 
 def test_noiseless_goes_through_the_whole_chain_without_noise():
     base = DragArcheryTask()
-    chain = ObservationNoise(ControlNoise(BowVariability(base, 0.05, seed=1), 0.1, seed=2), 0.02, seed=3)
+    chain = ObservationNoise(
+        ControlNoise(BowVariability(base, 0.05, seed=1), 0.1, seed=2), 0.02, seed=3
+    )
     thetas = np.stack([THETA, THETA + 0.1])
     clean = chain.noiseless(thetas)
     np.testing.assert_array_equal(clean.feedback, base.evaluate(thetas).feedback)
@@ -86,8 +88,12 @@ def test_noiseless_goes_through_the_whole_chain_without_noise():
     chain.noiseless(THETA)
     assert chain.rng.bit_generator.state == state  # draws nothing
     assert not np.allclose(chain.evaluate(thetas).feedback, clean.feedback)
-    np.testing.assert_array_equal(noiseless_outcome(chain, THETA).feedback, base.evaluate(THETA).feedback)
-    np.testing.assert_array_equal(noiseless_outcome(base, THETA).feedback, base.evaluate(THETA).feedback)
+    np.testing.assert_array_equal(
+        noiseless_outcome(chain, THETA).feedback, base.evaluate(THETA).feedback
+    )
+    np.testing.assert_array_equal(
+        noiseless_outcome(base, THETA).feedback, base.evaluate(THETA).feedback
+    )
 
 
 def test_wrappers_pass_the_task_attributes_through():
@@ -117,8 +123,14 @@ def test_misses_keep_their_penalty_under_observation_noise():
 
 def test_zero_noise_changes_nothing():
     task = ArcheryTask()
-    for wrapper in (ObservationNoise(task, 0.0), ControlNoise(task, 0.0), BowVariability(task, 0.0)):
-        np.testing.assert_array_equal(wrapper.evaluate(THETA).feedback, task.evaluate(THETA).feedback)
+    for wrapper in (
+        ObservationNoise(task, 0.0),
+        ControlNoise(task, 0.0),
+        BowVariability(task, 0.0),
+    ):
+        np.testing.assert_array_equal(
+            wrapper.evaluate(THETA).feedback, task.evaluate(THETA).feedback
+        )
 
 
 @pytest.mark.parametrize("cls", [ObservationNoise, ControlNoise, BowVariability])
