@@ -37,6 +37,10 @@ def _root(
     """Learning to aim from multidimensional feedback."""
 
 
+from archer.cli import reproduce as _reproduce  # noqa: E402
+
+_reproduce.register(app)
+
 from archer.cli.session import register as _register_session  # noqa: E402
 
 _register_session(app)
