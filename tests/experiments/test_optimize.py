@@ -13,7 +13,7 @@ import pytest
 
 import archer
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 spec = importlib.util.spec_from_file_location("throw_arm", ROOT / "examples" / "throw_arm.py")
 assert spec is not None and spec.loader is not None
 throw_arm = importlib.util.module_from_spec(spec)

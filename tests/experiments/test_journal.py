@@ -19,7 +19,7 @@ from archer import Session
 from archer.experiments.journal import JournalConflict, JournalError, session_path
 
 HELPER = Path(__file__).with_name("journal_helpers.py")
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 
 def _child(path: Path, trials: int, pause: float, *extra: str) -> subprocess.Popen[str]:

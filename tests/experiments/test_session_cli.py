@@ -14,7 +14,7 @@ from journal_helpers import dump, shoot
 from archer import Session
 from archer.cli import main
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 
 def _cli(capsys, *args: str) -> tuple[int, str, str]:
