@@ -9,7 +9,8 @@ Readable top to bottom:
    and transfer the weights to parameter space (Eq. 6): θ_new = θ₁ + Ŵ Θ, Θ rows θ_i − θ₁.
 4. Tie-break (paper-spec §3.2/§7, [ours]): in a noise-free simulator a prediction that does
    worse than the N-th best leaves the best-N set unchanged, and the rule would repeat it forever.
-   If θ_new lies within ``tie_tolerance`` of a past trial, try θ₁ + ‖r₁ − r_T‖·N(0, I) instead,
+   If θ_new lies within ``tie_tolerance`` of a past trial, try θ₁ + c‖r₁ − r_T‖·N(0, I) instead
+   (c = ``tie_break_scale``, 1 by default),
    and count the event in ``counters["tie_breaks"]``.
 """
 
@@ -70,6 +71,9 @@ class ARCHERConfig:
         rcond: pseudoinverse cut-off [ours].
         tie_break: apply the tie-break of paper-spec §7 (needed in a noise-free simulator).
         tie_tolerance: distance to a past θ under which a proposal counts as a repeat.
+        tie_break_scale: θ units per feedback unit of the tie-break radius; 1 for the
+            velocity θ (m/s per metre of miss); 1/k in hand-vector mode, where θ is k times
+            smaller (paper-spec §1.5) [ours].
     """
 
     n_best: int = 3
@@ -80,6 +84,7 @@ class ARCHERConfig:
     rcond: float = 1e-10
     tie_break: bool = True
     tie_tolerance: float = 1e-9
+    tie_break_scale: float = 1.0
 
     def __post_init__(self) -> None:
         at_least(self.n_best, 2, "n_best")
@@ -88,6 +93,7 @@ class ARCHERConfig:
         positive(self.ridge, "ridge", allow_zero=True)
         positive(self.rcond, "rcond")
         positive(self.tie_tolerance, "tie_tolerance", allow_zero=True)
+        positive(self.tie_break_scale, "tie_break_scale")
 
 
 class ARCHER(Learner):
@@ -116,7 +122,7 @@ class ARCHER(Learner):
         theta_new = archer_step(thetas, feedback, self.target, cfg.ridge, cfg.rcond)
         if cfg.tie_break and self._repeats_a_trial(theta_new):
             self._count("tie_breaks")
-            radius = self._distances[order[0]]
+            radius = cfg.tie_break_scale * self._distances[order[0]]
             theta_new = thetas[0] + radius * self.rng.standard_normal(self.theta0.size)
         return theta_new
 
