@@ -63,10 +63,12 @@ class RobotPreset:
         positive(self.bow_std, "bow_std", allow_zero=True)
         positive(self.observation_std, "observation_std", allow_zero=True)
 
-    def task(self, seed: SeedLike = None) -> ObservationNoise:
+    def task(self, seed: SeedLike = None, *, hand_vector: bool = True) -> ObservationNoise:
         """The noisy task; its three noises draw from three streams spawned from ``seed``.
 
         ``task.noiseless(theta)`` is the hit the commanded θ would give without any noise.
+        With ``hand_vector=False`` θ is the launch velocity (m/s) instead, and the control
+        error becomes k·σ_hand m/s: the same noises in the paper's simulation units.
         """
         if isinstance(seed, np.random.SeedSequence):
             root = seed
@@ -75,8 +77,9 @@ class RobotPreset:
         else:
             root = np.random.SeedSequence(as_rng(seed).integers(2**63))  # checks the seed
         bow, control, camera = root.spawn(3)
-        archery = ArcheryTask(hand_gain=self.hand_gain)
-        arm = ControlNoise(BowVariability(archery, self.bow_std, seed=bow), self.hand_std, control)
+        archery = ArcheryTask(hand_gain=self.hand_gain if hand_vector else None)
+        control_std = self.hand_std if hand_vector else self.hand_gain * self.hand_std
+        arm = ControlNoise(BowVariability(archery, self.bow_std, seed=bow), control_std, control)
         return ObservationNoise(arm, self.observation_std, seed=camera)
 
     def learner_options(self) -> dict[str, dict[str, float]]:
