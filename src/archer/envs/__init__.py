@@ -26,6 +26,7 @@ from archer.envs.archery import PRESETS, ArcheryEnv, make_vec, rollout
 
 __all__ = ["PRESETS", "ArcheryEnv", "make_vec", "register_envs", "rollout"]
 
+ENTRY_POINT = "archer.envs.archery:ArcheryEnv"
 IDS = {
     "archer/Archery-v0": "clean",
     "archer/ArcheryNoisy-v0": "noisy",
@@ -38,7 +39,7 @@ def register_envs() -> None:
     """Register the ids above (again harmless); ``max_episode_steps`` stays ``None`` on purpose."""
     for env_id, preset in IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point=ArcheryEnv, kwargs={"preset": preset})
+            gymnasium.register(env_id, entry_point=ENTRY_POINT, kwargs={"preset": preset})
 
 
 register_envs()

@@ -18,7 +18,6 @@ from gymnasium import spaces
 
 from archer._validation import Array, vector
 from archer.tasks.archery import ArcheryTask
-from archer.tasks.base import Task
 from archer.tasks.drag import DragArcheryTask
 from archer.tasks.robot import RobotPreset
 
@@ -27,7 +26,7 @@ OBS_LIMIT = 10.0  # metres; the never-reaching penalty (0, −10) m lies on the 
 VELOCITY_LOW = np.array([0.5, -5.0, -5.0])  # m/s: the nominal range of actions
 VELOCITY_HIGH = np.array([10.0, 5.0, 10.0])
 
-PRESETS: dict[str, Callable[[np.random.Generator], Task]] = {
+PRESETS: dict[str, Callable[[np.random.Generator], Any]] = {
     "clean": lambda rng: ArcheryTask(),
     "noisy": lambda rng: RobotPreset().task(rng, hand_vector=False),
     "windy": lambda rng: DragArcheryTask(),
@@ -55,7 +54,7 @@ class ArcheryEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         preset: str = "clean",
-        task_factory: Callable[[np.random.Generator], Task] | None = None,
+        task_factory: Callable[[np.random.Generator], Any] | None = None,
     ) -> None:
         if task_factory is None:
             if preset not in PRESETS:
