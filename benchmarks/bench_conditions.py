@@ -54,7 +54,11 @@ def main() -> None:
     cases: list[tuple[str, Callable[[np.ndarray], np.ndarray], np.ndarray | None]] = [
         ("all three hold (the paper's task)", hit, None),
         ("1. target known 10 cm wrong", lambda th: hit(th) - offset, None),
-        ("2. feedback = distance only (1-D)", lambda th: np.array([TASK.evaluate(th).distance]), None),
+        (
+            "2. feedback = distance only (1-D)",
+            lambda th: np.array([TASK.evaluate(th).distance]),
+            None,
+        ),
     ]
     for grid in (0.01, 0.05, 0.10):
         cases.append((f"3. hit rounded to {grid * 100:g} cm (not smooth)",

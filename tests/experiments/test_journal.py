@@ -9,10 +9,13 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from journal_helpers import dump, run, shoot
 
 from archer import Session
@@ -274,3 +277,35 @@ def test_session_path_rules(tmp_path, monkeypatch):
     assert session_path("/abs/bow") == Path("/abs/bow.archer.db")
     with pytest.raises(ValueError, match="non-empty"):
         session_path(" ")
+
+
+OPS = st.lists(
+    st.one_of(st.just("undo"), st.tuples(*[st.floats(-0.5, 0.5, allow_nan=False)] * 2)),
+    max_size=10,
+)
+
+
+@given(ops=OPS)
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+def test_any_records_and_undos_leave_the_journal_of_the_surviving_records(tmp_path, ops):
+    """Property: after any mix of records and undos the journal (θ, states, feedback) is
+    exactly that of a session that only ever recorded the surviving feedback."""
+    folder = Path(tempfile.mkdtemp(dir=tmp_path))
+    model: list[list[float]] = []
+    with Session.create(folder / "s.archer.db", seed=11) as s:
+        for op in ops:
+            if op == "undo" and not model:
+                with pytest.raises(ValueError, match="nothing to undo"):
+                    s.undo()
+            elif op == "undo":
+                assert s.undo().feedback.tolist() == model.pop()
+            else:
+                s.record(list(op))
+                model.append(list(op))
+        assert [t.feedback.tolist() for t in s.trials] == model
+    with Session.create(folder / "clean.archer.db", seed=11) as clean:
+        for fb in model:
+            clean.record(fb)
+    assert dump(folder / "s.archer.db") == dump(folder / "clean.archer.db")
