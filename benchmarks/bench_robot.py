@@ -7,11 +7,13 @@ experimenter sees); "aim" = first trial whose commanded θ would hit within 5 cm
 
     python benchmarks/bench_robot.py                 # 1,000 sessions per row
     python benchmarks/bench_robot.py --sessions 100  # quicker
+    python benchmarks/bench_robot.py --csv docs/img/robot_first_hit.csv   # store every session
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import time
 from typing import Any
 
@@ -75,7 +77,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description="robot-scenario first-hit benchmark")
     parser.add_argument("--sessions", type=int, default=1000)
     parser.add_argument("--jobs", type=int, default=-1, help="joblib workers")
+    parser.add_argument("--csv", help="write every session's first hits to this CSV file")
     args = parser.parse_args()
+    stored: list[tuple[str, str, int, float, float]] = []
     preset = RobotPreset()
     print(f"robot preset: {preset}; {args.sessions} sessions x {TRIALS} trials per row")
     cols = f"{'median':>6} {'mean':>6} {'p10':>5} {'p90':>5} {'<=10':>6} {'solved':>7}"
@@ -89,6 +93,7 @@ def main() -> None:
                 delayed(one_session)(p, learner, opts, i) for i in range(args.sessions)
             )
             firsts = np.array(pairs)
+            stored += [(name, learner, i, *pair) for i, pair in enumerate(pairs)]
             print(f"{name:<34} {learner:<7} {summary(firsts[:, 0])}", flush=True)
             aims.append(f"{name:<34} {learner:<7} {summary(firsts[:, 1])}")
     print(f"\nfirst trial whose commanded θ hits within 5 cm without noise (the aim)\n{head}")
@@ -103,6 +108,11 @@ def main() -> None:
             )
             print(f"{f'robot, noise x {m:g}':<34} {learner:<7} {summary(np.array(pairs)[:, 0])}")
     print(f"\n({time.perf_counter() - start:.0f} s)")
+    if args.csv:
+        with open(args.csv, "w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["scenario", "learner", "session", "first_hit", "first_aim"])
+            writer.writerows(stored)
 
 
 if __name__ == "__main__":

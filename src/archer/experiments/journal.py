@@ -433,6 +433,6 @@ def session_path(name: str, home: str | os.PathLike[str] | None = None) -> Path:
     """
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f"a session name must be a non-empty string, got {name!r}")
-    file = Path(name if name.endswith(SUFFIX) else name + SUFFIX)
+    file = Path(name if name.endswith(SUFFIX) else name + SUFFIX).expanduser()
     base = Path(home if home is not None else os.environ.get("ARCHER_HOME") or ".")
     return file if file.is_absolute() else base / file
