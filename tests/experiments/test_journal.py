@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from journal_helpers import dump, run, shoot
 
 from archer import Session
 from archer.experiments.journal import JournalConflict, JournalError, session_path
+from archer.learners import Learner
 
 HELPER = Path(__file__).with_name("journal_helpers.py")
 SRC = Path(__file__).resolve().parents[2] / "src"
@@ -114,7 +116,9 @@ def test_two_writers_one_wins_the_other_gets_a_clear_error(tmp_path):
     for p in procs:
         p.join(timeout=30)
     assert outcomes[-1] == "ok" and outcomes.count("ok") == 1
-    assert all(o.startswith("JournalConflict: cannot record trial 5") for o in outcomes[:-1])
+    losers = outcomes[:-1]
+    assert all(o.startswith("JournalConflict: trial 5 is already recorded (hit [") for o in losers)
+    assert all(o.endswith("the pending trial is 6: nothing written") for o in losers)
     with Session.open(path) as s:  # consistent: exactly one more trial, checked on open
         assert s.pending_trial == 6 and len(s.trials) == 5
     assert dump(path)[:5] == before[:5]
@@ -309,3 +313,27 @@ def test_any_records_and_undos_leave_the_journal_of_the_surviving_records(tmp_pa
         for fb in model:
             clean.record(fb)
     assert dump(folder / "s.archer.db") == dump(folder / "clean.archer.db")
+
+
+@dataclass(frozen=True)
+class _ToyConfig:
+    step: float = 0.1
+
+
+class _Toy(Learner):
+    """A learner defined outside archer: sessions find it by its name."""
+
+    Config = _ToyConfig
+    name = "toy-for-tests"
+
+    def _propose(self):
+        return self.theta0 + self.config.step * self.n_told
+
+
+def test_sessions_find_any_imported_learner_by_name(tmp_path):
+    path = tmp_path / "t.archer.db"
+    with Session.create(path, learner="toy-for-tests", theta0=[0.0], step=0.5) as s:
+        assert s.next_theta().tolist() == [0.0]
+        assert s.record([1.0]).tolist() == [0.5]
+    with Session.open(path) as s:
+        assert s.learner_name == "toy-for-tests" and s.record([2.0]).tolist() == [1.0]

@@ -222,6 +222,12 @@ class Session:
         expected = self._expected if trial is None else trial
         with self._write():
             number, theta, state = self._pending()
+            if number != expected and expected < number and expected >= 1:
+                done = self._recorded()[expected - 1]
+                raise JournalConflict(
+                    f"trial {expected} is already recorded (hit {done.feedback.tolist()}); the "
+                    f"pending trial is {number}: nothing written"
+                )
             _check_expected("record", expected, number, number)
             learner = _rebuild(state)
             learner.tell(theta, feedback)

@@ -10,14 +10,26 @@ from archer._validation import SeedLike
 from archer.learners import ARCHER, Learner, PoWER
 
 LEARNERS: dict[str, type[Learner]] = {ARCHER.name: ARCHER, PoWER.name: PoWER}
-"""The learners a session can be built from, by their ``name``."""
+"""The learners every session can be built from, by their ``name``; any other imported
+:class:`Learner` subclass with a ``name`` is found too (:func:`learner_class`)."""
+
+
+def _subclasses(cls: type) -> list[type[Learner]]:
+    out: list[type[Learner]] = []
+    for sub in cls.__subclasses__():
+        out += [sub, *_subclasses(sub)]
+    return out
 
 
 def learner_class(name: str) -> type[Learner]:
-    """The learner class called ``name`` (``"archer"`` or ``"power"``)."""
-    if not isinstance(name, str) or name not in LEARNERS:
-        raise ValueError(f"unknown learner {name!r}; choose one of {sorted(LEARNERS)}")
-    return LEARNERS[name]
+    """The learner class called ``name``: ``"archer"``, ``"power"`` or another imported learner."""
+    known = dict(LEARNERS)
+    for sub in _subclasses(Learner):
+        known.setdefault(getattr(sub, "name", ""), sub)
+    known.pop("", None)
+    if not isinstance(name, str) or name not in known:
+        raise ValueError(f"unknown learner {name!r}; choose one of {sorted(known)}")
+    return known[name]
 
 
 def make_learner(
