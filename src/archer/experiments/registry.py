@@ -14,8 +14,9 @@ LEARNERS: dict[str, type[Learner]] = {ARCHER.name: ARCHER, PoWER.name: PoWER}
 :class:`Learner` subclass with a ``name`` is found too (:func:`learner_class`)."""
 
 
-def _subclasses(cls: type) -> list[type[Learner]]:
-    out: list[type[Learner]] = []
+def _subclasses(cls: Any) -> list[Any]:
+    """Every subclass of ``cls``, recursively."""
+    out = []
     for sub in cls.__subclasses__():
         out += [sub, *_subclasses(sub)]
     return out
