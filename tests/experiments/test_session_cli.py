@@ -101,6 +101,9 @@ BAD_STARTS = [
     (["--target", "1"], "--target must be two numbers"),
     (["--learner", "sgd"], "unknown learner 'sgd'"),
     (["--seed", "-3"], "seed must be non-negative"),
+    (["--option", "n_bets=4"], "unexpected keyword argument 'n_bets'"),
+    (["--option", "n_best=1"], "n_best must be at least 2, got 1"),
+    (["--option", "n_best"], "--option must be KEY=VALUE, got 'n_best'"),
 ]
 
 
@@ -109,6 +112,15 @@ def test_a_bad_start_is_one_line_and_creates_nothing(tmp_path, capsys, args, mes
     code, out, err = _cli(capsys, "session", "start", "bow", *args, "--dir", str(tmp_path))
     assert code == 1 and out == "" and err.count("\n") == 1 and message in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_learner_options_are_stored(tmp_path, capsys):
+    args = ["--option", "n_best=4", "--option", "warmup_std=0.25", "--option", "tie_break=false"]
+    code, _, err = _cli(capsys, "session", "start", "bow", *args, "--dir", str(tmp_path))
+    assert code == 0, err
+    with Session.open(tmp_path / "bow.archer.db") as s:
+        config = s.learner().config
+        assert (config.n_best, config.warmup_std, config.tie_break) == (4, 0.25, False)
 
 
 def test_unknown_session_and_existing_session_are_one_line_errors(tmp_path, capsys):

@@ -42,6 +42,9 @@ session_app = typer.Typer(
 )
 _command = session_app.command
 
+_OPTION = typer.Option(
+    None, "--option", help="A learner hyper-parameter KEY=VALUE, e.g. n_best=4 (repeatable)."
+)
 _CSV = typer.Option(..., "--csv", help="CSV file to write (one row per trial).")
 _DIR = typer.Option(
     None, "--dir", help="Folder of the session journals [default: $ARCHER_HOME or .]"
@@ -74,6 +77,22 @@ def _numbers(text: str, option: str) -> list[float]:
     return values
 
 
+def _option(text: str) -> tuple[str, Any]:
+    """Parse ``KEY=VALUE``; VALUE is an int, a float, true/false, or else kept as text."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ValueError(f"--option must be KEY=VALUE, got {text!r}")
+    parsed: Any = value.strip()
+    if parsed.lower() in ("true", "false"):
+        return key.strip(), parsed.lower() == "true"
+    for kind in (int, float):
+        try:
+            return key.strip(), kind(parsed)
+        except ValueError:
+            pass
+    return key.strip(), parsed
+
+
 def _fmt(values: Any) -> str:
     return "(" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + ")"
 
@@ -94,6 +113,7 @@ def start(
     dim: int = typer.Option(3, "--dim", help="Number of parameters in θ (3 for a bow)."),
     target: str | None = typer.Option(None, "--target", help="Desired hit 'X,Y' [default: 0,0]."),
     seed: int | None = typer.Option(None, "--seed", help="Seed [default: fresh, stored]."),
+    option: list[str] | None = _OPTION,
     directory: Path | None = _DIR,
 ) -> None:
     """Create a session and print the first θ to execute."""
@@ -109,8 +129,11 @@ def start(
     goal = None if target is None else _numbers(target, "--target")
     if goal is not None and len(goal) != 2:
         raise ValueError(f"--target must be two numbers X,Y, got {len(goal)}: {target!r}")
+    options = dict(_option(text) for text in option or [])
     path = session_path(name, directory)
-    with Session.create(path, learner=learner, theta0=start_theta, target=goal, seed=seed) as s:
+    with Session.create(
+        path, learner=learner, theta0=start_theta, target=goal, seed=seed, **options
+    ) as s:
         typer.echo(
             f"session {name!r} created in {path} (learner {learner}, seed {s.config['seed']})"
         )
