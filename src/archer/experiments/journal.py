@@ -164,6 +164,7 @@ class Session:
             finally:
                 conn.close()
             os.link(tmp, path)  # atomic: fails if another process created the session meanwhile
+            _fsync_folder(path.parent)
         finally:
             for leftover in leftovers:
                 leftover.unlink(missing_ok=True)
@@ -420,6 +421,20 @@ def _journal_error(exc: sqlite3.Error, path: Path) -> JournalError:
     if "not a database" in text:
         return JournalError(f"{path} is not an archer session journal ({text})")
     return JournalError(f"{path}: {text}")
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a new directory entry durable (POSIX; a no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _dumps(value: Any) -> str:
