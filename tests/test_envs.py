@@ -141,3 +141,21 @@ def test_import_archer_does_not_import_gymnasium_and_make_can_import_lazily():
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("ArcheryEnv") and "archer/ArcheryWindy-v0" in done.stdout
+
+
+def test_without_gymnasium_archer_imports_and_archer_envs_names_the_extra():
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    code = (
+        "import sys\n"
+        "sys.modules['gymnasium'] = None  # as if it were not installed\n"
+        "import archer\n"
+        "try:\n"
+        "    import archer.envs\n"
+        "except ImportError as exc:\n"
+        "    print(exc)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == 'archer.envs needs gymnasium: pip install "archer[gym]"'
