@@ -74,13 +74,13 @@ def test_sigkill_between_record_and_next_loses_nothing(tmp_path):
 
 def test_sigkill_at_random_moments_loses_nothing(tmp_path):
     straight, killed = tmp_path / "a.archer.db", tmp_path / "b.archer.db"
-    total = 15
+    total = 20
     run(straight, total).close()
     reference = dump(straight)
     rng = np.random.default_rng(0)
     kills, done = 0, []
     while len(done) < total:
-        child = _child(killed, total, 0.002)
+        child = _child(killed, total, 0.005)  # >= 5 ms a trial: <= 10 trials per run
         assert child.stdout is not None
         assert child.stdout.readline().strip() == "START"
         try:
