@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from archer.experiments.registry import make_learner
+from archer.experiments.learner_names import build_learner
 from archer.experiments.session import run_session
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.robot import RobotPreset
@@ -54,7 +54,7 @@ def one_session(
     learner_seed, task_seed = np.random.SeedSequence(2024, spawn_key=(i,)).spawn(2)
     task: Any = ArcheryTask() if preset is None else preset.task(task_seed)
     result = run_session(
-        task, make_learner(learner, task.theta0, seed=learner_seed, **options), TRIALS
+        task, build_learner(learner, task.theta0, seed=learner_seed, **options), TRIALS
     )
     measured = result.first_hit(RADIUS)
     clean = task.noiseless(result.thetas) if preset is not None else task.evaluate(result.thetas)

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, positive
-from archer.experiments.registry import learner_class, make_learner
+from archer.experiments.learner_names import build_learner, learner_class
 from archer.learners.base import Best, Learner
 from archer.tasks.archery import DEFAULT_THETA0
 
@@ -135,7 +135,7 @@ class Session:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
             raise TypeError(f"seed must be a non-negative int or None, got {seed!r}")
         theta0 = DEFAULT_THETA0 if theta0 is None else theta0
-        built = make_learner(learner, theta0, target, seed=int(seed), **options)
+        built = build_learner(learner, theta0, target, seed=int(seed), **options)
         config = {
             "learner": built.name,
             "theta0": built.theta0.tolist(),

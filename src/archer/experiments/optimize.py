@@ -17,7 +17,7 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike
-from archer.experiments.registry import make_learner
+from archer.experiments.learner_names import build_learner
 from archer.experiments.session import SessionResult, run_session
 from archer.learners.base import Learner
 from archer.tasks.base import Task
@@ -85,7 +85,7 @@ def optimize(
         >>> bool(res.distance < 1e-6)
         True
     """
-    built = make_learner(learner, theta0, target, seed=seed, **options)
+    built = build_learner(learner, theta0, target, seed=seed, **options)
     history = run_session(f, built, trials=trials, stop_within=stop_within)
     best = built.best
     assert best is not None  # at least one trial ran

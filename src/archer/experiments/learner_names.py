@@ -1,4 +1,4 @@
-"""Learners by name, so that a journal, the CLI and :func:`archer.optimize` can rebuild them."""
+"""Learner classes by name, so that a journal and :func:`archer.optimize` can rebuild them."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def learner_class(name: str) -> type[Learner]:
     return known[name]
 
 
-def make_learner(
+def build_learner(
     name: str,
     theta0: ArrayLike,
     target: ArrayLike | None = None,
