@@ -143,3 +143,24 @@ def test_bad_noise_levels_and_tasks_are_rejected(cls):
         cls(object(), 0.1)
     with pytest.raises(TypeError, match="seed"):
         cls(ArcheryTask(), 0.1, seed="abc")
+
+
+def test_evaluate_each_gives_what_each_task_gives_row_by_row():
+    from archer.tasks import FunctionTask, evaluate_each
+
+    thetas = ArcheryTask().theta0 + np.random.default_rng(0).normal(0, 0.2, (6, 3))
+
+    def chains():
+        return [
+            ObservationNoise(BowVariability(ArcheryTask(), 0.02, seed=i), 0.01, seed=10 + i)
+            for i in range(6)
+        ]
+
+    batched = evaluate_each(chains(), thetas)
+    singles = [chain.evaluate(row) for chain, row in zip(chains(), thetas, strict=True)]
+    np.testing.assert_array_equal(batched.feedback, np.stack([s.feedback for s in singles]))
+    np.testing.assert_array_equal(batched.distance, [s.distance for s in singles])
+    mixed = [ArcheryTask(), DragArcheryTask(), FunctionTask(lambda t: t[:2])] * 2
+    out = evaluate_each(mixed, thetas)
+    for i, task in enumerate(mixed):
+        np.testing.assert_array_equal(out.feedback[i], task.evaluate(thetas[i]).feedback)

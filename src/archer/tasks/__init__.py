@@ -9,6 +9,7 @@ from archer.tasks.noise import (
     ControlNoise,
     NoiseWrapper,
     ObservationNoise,
+    evaluate_each,
     noiseless_outcome,
 )
 
@@ -26,5 +27,6 @@ __all__ = [
     "as_task",
     "ballistic_hit",
     "drag_hit",
+    "evaluate_each",
     "noiseless_outcome",
 ]

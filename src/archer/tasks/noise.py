@@ -19,6 +19,7 @@ which is what a benchmark judges success on.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -165,3 +166,41 @@ class BowVariability(NoiseWrapper):
     def evaluate(self, theta: ArrayLike) -> Outcome:
         """Execute θ (one or a batch) with a random bow gain per shot."""
         return self.task.evaluate(self.perturb(theta))
+
+
+def evaluate_each(tasks: Sequence[Task], thetas: Array) -> Outcome:
+    """Row i of ``thetas`` (k, d) through ``tasks[i]``, as k single ``evaluate`` calls would give.
+
+    Each task keeps its own noise streams (one per session), but where the chains have the same
+    shape the noise-free core is called once for the whole batch: wrappers of one kind draw their
+    noise row by row, then the wrapped tasks are evaluated together, and equal (or identical)
+    tasks evaluate all rows in one call. Any other mix falls back to one call per row.
+    """
+    first = tasks[0]
+    if all(task is first for task in tasks):
+        return first.evaluate(thetas)
+    kind = type(first)
+    if issubclass(kind, NoiseWrapper) and all(type(task) is kind for task in tasks):
+        wrappers: list[Any] = list(tasks)
+        inner = [w.task for w in wrappers]
+        if isinstance(first, ObservationNoise):
+            out = evaluate_each(inner, thetas)
+            rows = [w.observe(_row(out, i)) for i, w in enumerate(wrappers)]
+            return _stack(rows)
+        perturbed = np.stack([w.perturb(row) for w, row in zip(wrappers, thetas, strict=True)])
+        return evaluate_each(inner, perturbed)
+    if all(task == first for task in tasks):
+        return first.evaluate(thetas)
+    return _stack([task.evaluate(row) for task, row in zip(tasks, thetas, strict=True)])
+
+
+def _row(out: Outcome, i: int) -> Outcome:
+    return Outcome(feedback=out.feedback[i], distance=out.distance[i], reached=out.reached[i])
+
+
+def _stack(rows: Sequence[Outcome]) -> Outcome:
+    return Outcome(
+        feedback=np.stack([np.asarray(r.feedback, dtype=float) for r in rows]),
+        distance=np.array([r.distance for r in rows], dtype=float),
+        reached=np.array([r.reached for r in rows], dtype=bool),
+    )

@@ -1,0 +1,128 @@
+"""Batched sessions give, bit for bit, what one learner at a time gives with the same seeds."""
+
+import numpy as np
+import pytest
+
+from archer import ARCHER, ArcheryTask, PoWER, run_session
+from archer.experiments.batch import run_archer_batch, run_power_batch
+from archer.tasks import BowVariability, ControlNoise, DragArcheryTask, ObservationNoise
+
+
+def seeds(k):
+    return [np.random.SeedSequence(7, spawn_key=(i, 0)) for i in range(k)]
+
+
+def shared(k):
+    return [ArcheryTask()] * k
+
+
+def equal_but_distinct(k):
+    return [ArcheryTask() for _ in range(k)]
+
+
+def noisy(k):
+    return [
+        ObservationNoise(
+            ControlNoise(BowVariability(ArcheryTask(), 0.01, seed=200 + i), 0.01, seed=100 + i),
+            0.005,
+            seed=i,
+        )
+        for i in range(k)
+    ]
+
+
+def drag(k):
+    return [DragArcheryTask()] * k
+
+
+def assert_same_sessions(batched, singles):
+    assert len(batched) == len(singles)
+    for b, s in zip(batched, singles, strict=True):
+        np.testing.assert_array_equal(b.thetas, s.thetas)
+        np.testing.assert_array_equal(b.feedback, s.feedback)
+        np.testing.assert_array_equal(b.distances, s.distances)
+        np.testing.assert_array_equal(b.reached, s.reached)
+        np.testing.assert_array_equal(b.target, s.target)
+        assert (b.learner, b.counters, b.events, b.stop_reason) == (
+            s.learner,
+            s.counters,
+            s.events,
+            s.stop_reason,
+        )
+
+
+@pytest.mark.parametrize(
+    ("make_tasks", "stop_within", "options"),
+    [
+        (shared, None, {}),
+        (shared, 0.05, {}),
+        (equal_but_distinct, None, {"n_best": 5, "ridge": 1e-3, "clean_first_trial": True}),
+        (shared, None, {"tie_break": False, "warmup": 4}),
+        (noisy, None, {}),
+        (drag, 0.05, {}),
+    ],
+)
+def test_archer_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop_within, options):
+    k, trials = 40, 40
+    theta0 = ArcheryTask().theta0
+    batched = run_archer_batch(make_tasks(k), theta0, seeds(k), trials, stop_within, **options)
+    tasks = make_tasks(k)
+    singles = [
+        run_session(tasks[i], ARCHER(theta0, seed=seeds(k)[i], **options), trials, stop_within)
+        for i in range(k)
+    ]
+    assert_same_sessions(batched, singles)
+    if not options.get("tie_break", True):
+        assert all(not r.counters for r in batched)
+    elif stop_within is None:
+        assert any(r.counters.get("tie_breaks") for r in batched)  # the tie-break path ran
+
+
+@pytest.mark.parametrize(
+    ("make_tasks", "stop_within", "options"),
+    [
+        (shared, None, {}),
+        (shared, 0.05, {"n_best": 3}),
+        (equal_but_distinct, None, {"adapt_variance": True, "variance_best": 10}),
+        (noisy, None, {"exploration_std": 0.2}),
+        (drag, None, {}),
+    ],
+)
+def test_power_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop_within, options):
+    k, trials = 30, 40
+    theta0 = ArcheryTask().theta0
+    batched = run_power_batch(make_tasks(k), theta0, seeds(k), trials, stop_within, **options)
+    tasks = make_tasks(k)
+    singles = [
+        run_session(tasks[i], PoWER(theta0, seed=seeds(k)[i], **options), trials, stop_within)
+        for i in range(k)
+    ]
+    assert_same_sessions(batched, singles)
+
+
+def test_misses_are_recorded_as_not_reached():
+    theta0 = np.array([0.2, 0.0, 1.0])  # warm-up noise sends some shots backwards
+    batched = run_archer_batch(shared(10), theta0, seeds(10), 5)
+    singles = [run_session(ArcheryTask(), ARCHER(theta0, seed=s), 5) for s in seeds(10)]
+    assert_same_sessions(batched, singles)
+    assert not all(r.reached.all() for r in batched)
+
+
+def test_splitting_a_batch_changes_nothing():
+    theta0 = ArcheryTask().theta0
+    whole = run_archer_batch(shared(12), theta0, seeds(12), 30)
+    parts = run_archer_batch(shared(5), theta0, seeds(12)[:5], 30)
+    parts += run_archer_batch(shared(7), theta0, seeds(12)[5:], 30)
+    assert_same_sessions(whole, parts)
+
+
+def test_bad_batch_arguments_are_rejected():
+    theta0 = ArcheryTask().theta0
+    with pytest.raises(ValueError, match="one task per seed"):
+        run_archer_batch(shared(3), theta0, seeds(2), 10)
+    with pytest.raises(ValueError, match="n_best"):
+        run_archer_batch(shared(2), theta0, seeds(2), 10, n_best=1)
+    with pytest.raises(TypeError, match="bogus"):
+        run_power_batch(shared(2), theta0, seeds(2), 10, bogus=1)
+    with pytest.raises(ValueError, match="trials"):
+        run_power_batch(shared(2), theta0, seeds(2), 0)
