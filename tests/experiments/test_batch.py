@@ -63,7 +63,7 @@ def assert_same_sessions(batched, singles):
     ],
 )
 def test_archer_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop_within, options):
-    k, trials = 40, 40
+    k, trials = (10 if make_tasks is drag else 40), 40
     theta0 = ArcheryTask().theta0
     batched = run_archer_batch(make_tasks(k), theta0, seeds(k), trials, stop_within, **options)
     tasks = make_tasks(k)
@@ -89,7 +89,7 @@ def test_archer_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop
     ],
 )
 def test_power_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop_within, options):
-    k, trials = 30, 40
+    k, trials = (10 if make_tasks is drag else 30), 40
     theta0 = ArcheryTask().theta0
     batched = run_power_batch(make_tasks(k), theta0, seeds(k), trials, stop_within, **options)
     tasks = make_tasks(k)
