@@ -76,9 +76,10 @@ class ArcheryTask(ArcheryGeometry):
         """Shoot θ (shape ``(3,)``) or a batch of θ (shape ``(k, 3)``) and report the hits."""
         v = self.velocity(theta)
         reached = v[..., 0] > self.min_forward_speed
-        safe = np.where(reached[..., None], v, 1.0)  # dummy v_x = 1 where the plane is not reached
-        feedback, _ = ballistic_hit(safe, self.distance, self.gravity, self.target_height)
-        if not np.all(reached):
+        # Shots that never reach the plane get a meaningless (maybe infinite) hit, then the penalty.
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            feedback, _ = ballistic_hit(v, self.distance, self.gravity, self.target_height)
+        if not reached.all():
             feedback[~reached] = self.miss_feedback
         return Outcome(
             feedback=feedback,

@@ -79,7 +79,7 @@ class ArcheryGeometry:
 
     def velocity(self, theta: ArrayLike) -> Array:
         """Launch velocity (m/s) for θ, shape ``(..., 3)``, after checking θ."""
-        arr = finite_array(theta, "theta")
+        arr = _finite_theta(theta)
         if arr.ndim not in (1, 2) or arr.shape[-1] != 3:
             raise ValueError(f"theta must have shape (3,) or (k, 3), got {arr.shape}")
         return arr * self.hand_gain if self.hand_gain is not None else arr
@@ -87,3 +87,15 @@ class ArcheryGeometry:
     def _miss_duration(self) -> float:
         """How long a shot that never reaches the plane is drawn for: D / v_min, capped at 2 s."""
         return min(self.distance / self.min_forward_speed, 2.0)
+
+
+def _finite_theta(theta: ArrayLike) -> Array:
+    """θ as a float array; NaN or infinity raise ``ValueError`` (naming ``theta``).
+
+    A finite sum proves every entry finite in one fast pass; only a non-finite sum (a bad
+    entry, or an overflow of huge finite values) pays for the entry-by-entry check.
+    """
+    if isinstance(theta, np.ndarray) and theta.dtype == np.float64:
+        if np.isfinite(theta.sum()):
+            return theta
+    return finite_array(theta, "theta")
