@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from archer import ARCHER, ArcheryTask, PoWER, run_session
-from archer.experiments.batch import run_archer_batch, run_power_batch
+from archer.experiments.batch import _insert_sorted, _norms, run_archer_batch, run_power_batch
 from archer.tasks import BowVariability, ControlNoise, DragArcheryTask, ObservationNoise
 
 
@@ -126,3 +128,31 @@ def test_bad_batch_arguments_are_rejected():
         run_power_batch(shared(2), theta0, seeds(2), 10, bogus=1)
     with pytest.raises(ValueError, match="trials"):
         run_power_batch(shared(2), theta0, seeds(2), 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    keys=st.lists(
+        st.lists(st.sampled_from([0.0, 0.5, 1.0, 2.0, np.inf]), min_size=7, max_size=7),
+        min_size=1,
+        max_size=4,
+    ),
+    width=st.integers(1, 5),
+)
+def test_incremental_insertion_keeps_what_a_stable_argsort_keeps(keys, width):
+    all_keys = np.array(keys)  # (sessions, trials), with ties and infinities
+    k, n = all_keys.shape
+    order = np.zeros((k, width), dtype=int)
+    kept = np.full((k, width), np.inf)
+    for t in range(n):
+        _insert_sorted(order, kept, t, all_keys[:, t])
+        expected = np.argsort(all_keys[:, : t + 1], axis=1, kind="stable")[:, :width]
+        m = min(t + 1, width)
+        np.testing.assert_array_equal(order[:, :m], expected[:, :m])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), min_size=1, max_size=20))
+def test_row_norms_match_the_learners_norm_bit_for_bit(rows):
+    diff = np.array(rows, dtype=float)
+    np.testing.assert_array_equal(_norms(diff), [np.linalg.norm(r) for r in diff])

@@ -37,10 +37,11 @@ def _norms(diff: Array) -> Array:
 def _insert_sorted(order: Array, keys: Array, new_index: int, new_keys: Array) -> None:
     """Insert trial ``new_index`` into each row's ``order`` (ascending ``keys``, ties by index).
 
-    The rows then hold what ``np.argsort(all_keys, kind="stable")[:width]`` would give; unused
-    slots hold ``inf`` keys.
+    ``new_index`` trials came before, so the first ``min(new_index, width)`` slots are filled.
+    The rows then hold what ``np.argsort(all_keys, kind="stable")[:width]`` would give.
     """
-    pos = (keys <= new_keys[:, None]).sum(axis=1)[:, None]
+    filled = min(new_index, keys.shape[1])
+    pos = (keys[:, :filled] <= new_keys[:, None]).sum(axis=1)[:, None]
     cols = np.arange(keys.shape[1])[None, :]
     prev_keys = np.concatenate([keys[:, :1], keys[:, :-1]], axis=1)
     prev_order = np.concatenate([order[:, :1], order[:, :-1]], axis=1)

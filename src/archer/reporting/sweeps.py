@@ -104,7 +104,7 @@ def plot_sweep_curves(cells: list[CellCurves], path: Path, title: str) -> None:
     ax.axhline(radius, color="0.3", ls="--", lw=1, label=f"success radius {radius:g} m")
     ax.set_yscale("log")
     ax.set_xlabel("Number of rollouts")
-    ax.set_ylabel("Best distance to target so far [m] (noise-free)")
+    ax.set_ylabel(f"Best distance so far [m] (noise-free; < {floor:g} drawn at {floor:g})")
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
