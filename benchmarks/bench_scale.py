@@ -155,6 +155,36 @@ def sessions(k: int, trials: int, repeat: int) -> list[tuple[str, str, float, st
     return rows
 
 
+def _burn(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def parallel_control(n: int) -> list[tuple[str, str, float, str, str]]:
+    """The machine's spare parallelism right now: a pure-Python busy loop on 1 and 2 workers."""
+    from joblib import Parallel, delayed
+
+    Parallel(n_jobs=2)(delayed(_burn)(10) for _ in range(2))  # start the workers
+    times = {}
+    rows = []
+    for workers in (1, 2):
+        start = time.perf_counter()
+        Parallel(n_jobs=workers)(delayed(_burn)(n) for _ in range(8))
+        times[workers] = time.perf_counter() - start
+        rows.append(
+            (
+                f"control: busy loop, loky, {workers} worker{'s' * (workers > 1)}",
+                "8 jobs",
+                times[workers],
+                "",
+                f"speed-up {times[1] / times[workers]:.2f}×",
+            )
+        )
+    return rows
+
+
 def sweep_speedup(n_seeds: int) -> list[tuple[str, str, float, str, str]]:
     config = parse_config(
         {
@@ -197,7 +227,9 @@ def main() -> None:
     rows += drag(10**3 if quick else 10**4, 3 if quick else 10, 20 if quick else 200)
     rows += sessions(100 if quick else 1000, 60, 1 if quick else 5)
     rows += sweep_speedup(20 if quick else 400)
-    print(f"cores: {os.cpu_count()}, numpy {np.__version__}")
+    rows += parallel_control(300_000 if quick else 3_000_000)
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"cores: {os.cpu_count()}, load average at the end: {load}, numpy {np.__version__}")
     print("| benchmark | size | best time (s) | rate | target / note |")
     print("|---|---|---:|---:|---|")
     for name, size, seconds, rate, target in rows:
