@@ -202,10 +202,22 @@ class SweepStore:
 
     def trials(self) -> list[tuple[Any, ...]]:
         """Every stored trial row, by session then trial."""
+        return list(self._trial_rows())
+
+    def true_distances(self) -> dict[int, list[float]]:
+        """Per session, the noise-free distance of each trial, in trial order."""
+        out: dict[int, list[float]] = {}
         cursor = self.conn.execute(
+            "SELECT session, true_distance FROM trials ORDER BY session, trial"
+        )
+        for session, value in cursor:
+            out.setdefault(session, []).append(value)
+        return out
+
+    def _trial_rows(self) -> Iterator[tuple[Any, ...]]:
+        yield from self.conn.execute(
             f"SELECT {', '.join(TRIAL_COLUMNS)} FROM trials ORDER BY session, trial"
         )
-        return list(cursor)
 
     def export_csv(self, path: str | Path) -> int:
         """Write one CSV row per trial (θ and feedback split into columns); return the row count.
@@ -214,24 +226,34 @@ class SweepStore:
         then session, trial, theta_1.., feedback_1.., distance, true_distance, reached, events.
         """
         cells = {s["session"]: s for s in self.sessions()}
-        rows = self.trials()
-        d = len(json.loads(rows[0][2])) if rows else 0
-        m = len(json.loads(rows[0][3])) if rows else 0
+        first = self.conn.execute("SELECT theta, feedback FROM trials LIMIT 1").fetchone()
+        d, m = (len(json.loads(first[0])), len(json.loads(first[1]))) if first else (0, 0)
         header = ["learner", "learner_options", "task", "task_options", "seed_index"]
         header += ["session", "trial"]
         header += [f"theta_{i + 1}" for i in range(d)] + [f"feedback_{i + 1}" for i in range(m)]
         header += ["distance", "true_distance", "reached", "events"]
         out = Path(path)
         tmp = out.with_name(f".{out.name}.tmp")
+        count = 0
         with open(tmp, "w", newline="", encoding="utf-8") as handle:
             writer = csv.writer(handle)
             writer.writerow(header)
-            for session, trial, theta, feedback, dist, true_dist, reached, events in rows:
+            for (
+                session,
+                trial,
+                theta,
+                feedback,
+                dist,
+                true_dist,
+                reached,
+                events,
+            ) in self._trial_rows():
                 cell = cells[session]
                 writer.writerow(
                     [cell[k] for k in header[:5]]
                     + [session, trial, *json.loads(theta), *json.loads(feedback)]
                     + [repr(dist), repr(true_dist), reached, events]
                 )
+                count += 1
         tmp.replace(out)
-        return len(rows)
+        return count

@@ -49,10 +49,7 @@ def load_cells(store: SweepStore) -> list[CellCurves]:
         raise ValueError(f"the store {str(store.path)!r} holds no finished session yet")
     width = int(config["trials"])
     curves: dict[int, Array] = {}
-    rows: dict[int, list[float]] = defaultdict(list)
-    for session, _trial, *_, true_distance, _reached, _events in store.trials():
-        rows[session].append(true_distance)
-    for session, values in rows.items():
+    for session, values in store.true_distances().items():
         best = np.minimum.accumulate(np.asarray(values))
         curves[session] = np.pad(best, (0, width - best.size), mode="edge")
     cells: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
