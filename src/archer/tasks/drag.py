@@ -14,9 +14,9 @@ every shot is integrated up to the target plane x = D:
    (d/dx = (1/v_x) d/dt) over the remaining Δx = D − x lands it exactly on the plane.
 
 With the default 20 steps this agrees with ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10,
-event at the plane) to about 10 µm for k ∈ [0.01, 0.05] /m, winds up to 2 m/s from any
-direction and v_x ≥ 2 m/s near the solution set (tests/test_drag.py), i.e. ten times better than
-the 0.1 mm asked for.
+event at the plane) to better than 1 µm for k ∈ [0.01, 0.05] /m, winds up to 2 m/s from any
+direction and v_x ≥ 2 m/s near the solution set (worst seen: 0.7 µm, k = 0.05 /m against a
+2 m/s head wind; tests/tasks/test_drag.py checks < 0.1 mm on random shots).
 
 A shot never reaches the plane (``reached=False``, feedback ``miss_feedback``) if it leaves at
 v_x ≤ ``min_forward_speed``, if drag and head wind slow its forward speed to that value before
@@ -155,7 +155,7 @@ class DragArcheryTask(ArcheryGeometry):
             0.01–0.05 /m.
         wind: wind velocity (x, y, z), m/s; (0, 1.5, 0) is a lateral wind inside paper-spec
             §5.4's suggested 0–2 m/s.
-        steps: RK4 steps per nominal flight time (module docstring; 20 gives ~10 µm accuracy).
+        steps: RK4 steps per nominal flight time (module docstring; 20 gives < 1 µm error).
         max_flight_steps: a shot still short of the plane after this many steps never reaches it.
     """
 
