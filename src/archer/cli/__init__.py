@@ -40,6 +40,13 @@ def _root(
 from archer.cli import reproduce as _reproduce  # noqa: E402
 
 _reproduce.register(app)
+from archer.cli import sweep as _sweep  # noqa: E402
+
+_sweep.register(app)
+
+from archer.cli.session import register as _register_session  # noqa: E402
+
+_register_session(app)
 
 
 def main(args: list[str] | None = None) -> None:
