@@ -1,0 +1,286 @@
+"""Colour models: two Gaussian mixtures in YUV space, one for the face, one for the arrow tip.
+
+After the real robot's detector [RAS13 §7.4, paper-spec §1.4]: "two separate GMM models are fitted
+to represent the target's and arrow's color characteristics in YUV color space", and pixels are
+filtered by their likelihood under each model. Not published, so ours: the face model is the
+union of one small mixture per ring colour (each component keeps its colour, so the rings can be
+told apart), the thresholds are low quantiles of the training pixels' own log-likelihoods, and
+every pixel is classified through a lookup table over quantised YUV (6 bits per channel), which
+makes a 640×480 frame cost two array look-ups instead of a GMM evaluation per pixel.
+
+Labelled images (the input of :func:`calibrate`): a ``uint8`` label image beside each photo, one
+label per pixel: 0 other, 1 gold, 2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 255 unlabelled.
+:func:`archer.vision.render.render` writes such labels for its images.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from archer._validation import Array, at_least
+from archer.vision.errors import ImageError
+from archer.vision.render import CLASS_NAMES, IGNORE, OTHER, RING_CLASSES, TIP
+
+QUANT_BITS = 6
+DEFAULT_MODEL_FILE = "default_colours.json"
+
+
+@dataclass(frozen=True)
+class Mixture:
+    """A Gaussian mixture in YUV (0–255 per channel).
+
+    Attributes:
+        weights: component weights, shape ``(K,)``, summing to 1.
+        means: shape ``(K, 3)``.
+        covariances: full covariances, shape ``(K, 3, 3)``.
+        classes: the colour class of each component (1–5 rings, 6 tip), shape ``(K,)``.
+    """
+
+    weights: Array
+    means: Array
+    covariances: Array
+    classes: NDArray[np.int64]
+
+    def component_log_densities(self, yuv: Array) -> Array:
+        """log(w_k N(x | μ_k, Σ_k)) for each point and component, shape ``(n, K)``."""
+        chol = np.linalg.cholesky(self.covariances)  # (K, 3, 3)
+        diff = yuv[:, None, :] - self.means[None]  # (n, K, 3)
+        z = np.linalg.solve(chol[None], diff[..., None])[..., 0]
+        log_det = 2 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+        return np.log(self.weights) - 0.5 * ((z**2).sum(-1) + log_det + 3 * np.log(2 * np.pi))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain lists, for JSON."""
+        return {
+            "weights": self.weights.tolist(),
+            "means": self.means.tolist(),
+            "covariances": self.covariances.tolist(),
+            "classes": self.classes.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Mixture:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            weights=np.asarray(data["weights"], float),
+            means=np.asarray(data["means"], float),
+            covariances=np.asarray(data["covariances"], float),
+            classes=np.asarray(data["classes"], np.int64),
+        )
+
+
+def logsumexp_rows(a: Array) -> Array:
+    """log Σ_k exp(a_nk), stable."""
+    top = a.max(axis=1)
+    return top + np.log(np.exp(a - top[:, None]).sum(axis=1))
+
+
+@dataclass(frozen=True)
+class ColourModel:
+    """The face and tip mixtures with their log-likelihood thresholds.
+
+    A pixel is *tip* if its tip log-likelihood passes ``tip_threshold`` and beats its face
+    log-likelihood; otherwise a *ring colour* (that of its most likely face component) if its
+    face log-likelihood passes ``face_threshold``; otherwise *other*.
+    """
+
+    face: Mixture
+    tip: Mixture
+    face_threshold: float
+    tip_threshold: float
+    source: str = ""
+
+    def classify_yuv(self, yuv: Array) -> NDArray[np.uint8]:
+        """Class (0 other, 1–5 ring colours, 6 tip) of YUV points, shape ``(n, 3) -> (n,)``."""
+        face = self.face.component_log_densities(yuv)
+        tip_ll = logsumexp_rows(self.tip.component_log_densities(yuv))
+        face_ll = logsumexp_rows(face)
+        out = np.full(len(yuv), OTHER, np.uint8)
+        ring = face_ll >= self.face_threshold
+        out[ring] = self.face.classes[np.argmax(face[ring], axis=1)]
+        out[(tip_ll >= self.tip_threshold) & (tip_ll > face_ll)] = TIP
+        return out
+
+    @cached_property
+    def lookup_table(self) -> NDArray[np.uint8]:
+        """Class of every quantised YUV colour, indexed by ``y<<12 | u<<6 | v`` (6-bit codes)."""
+        levels = (np.arange(2**QUANT_BITS) + 0.5) * 2 ** (8 - QUANT_BITS)
+        grid = np.stack(np.meshgrid(levels, levels, levels, indexing="ij"), -1).reshape(-1, 3)
+        return np.concatenate(
+            [self.classify_yuv(chunk) for chunk in np.array_split(grid, 16)]
+        ).astype(np.uint8)
+
+    def classify(self, bgr: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """Class of every pixel of a BGR ``uint8`` image, shape ``(h, w)``."""
+        yuv = cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV)
+        shift = np.uint8(8 - QUANT_BITS)
+        q = (yuv >> shift).astype(np.int32)
+        index = (q[..., 0] << 2 * QUANT_BITS) | (q[..., 1] << QUANT_BITS) | q[..., 2]
+        return self.lookup_table[index]
+
+    def to_json(self) -> str:
+        """The model as JSON text."""
+        return json.dumps(
+            {
+                "format": "archer-colour-model-1",
+                "source": self.source,
+                "face_threshold": self.face_threshold,
+                "tip_threshold": self.tip_threshold,
+                "face": self.face.to_dict(),
+                "tip": self.tip.to_dict(),
+            },
+            indent=1,
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> ColourModel:
+        """Inverse of :meth:`to_json`; a bad file raises ``ValueError``."""
+        try:
+            data = json.loads(text)
+            if data.get("format") != "archer-colour-model-1":
+                raise ValueError(f"unknown format {data.get('format')!r}")
+            return cls(
+                face=Mixture.from_dict(data["face"]),
+                tip=Mixture.from_dict(data["tip"]),
+                face_threshold=float(data["face_threshold"]),
+                tip_threshold=float(data["tip_threshold"]),
+                source=str(data.get("source", "")),
+            )
+        except (KeyError, TypeError, AttributeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"not an archer colour model: {exc}") from exc
+
+    def save(self, path: str | Path) -> None:
+        """Write the model to ``path`` as JSON."""
+        Path(path).write_text(self.to_json())
+
+    @classmethod
+    def load(cls, path: str | Path) -> ColourModel:
+        """Read a model written by :meth:`save`."""
+        try:
+            return cls.from_json(Path(path).read_text())
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from exc
+
+
+_DEFAULT: list[ColourModel] = []
+
+
+def default_model() -> ColourModel:
+    """The shipped model, fitted on rendered images (see its ``source``); loaded once."""
+    if not _DEFAULT:
+        text = resources.files("archer.vision").joinpath(DEFAULT_MODEL_FILE).read_text()
+        _DEFAULT.append(ColourModel.from_json(text))
+    return _DEFAULT[0]
+
+
+def training_pixels(
+    images: Sequence[NDArray[np.uint8]], labels: Sequence[NDArray[np.uint8]], erode: int = 1
+) -> dict[int, Array]:
+    """YUV pixels of each labelled class, away from the class boundaries by ``erode`` pixels."""
+    if len(images) != len(labels) or not images:
+        raise ValueError(f"need as many label images as images (≥ 1), got {len(images)}, {len(labels)}")
+    found: dict[int, list[Array]] = {}
+    kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
+    for i, (img, lab) in enumerate(zip(images, labels, strict=True)):
+        if img.ndim != 3 or img.shape[:2] != lab.shape:
+            raise ImageError(
+                f"image {i} has shape {img.shape} but its labels have shape {lab.shape}"
+            )
+        unknown = set(np.unique(lab).tolist()) - set(CLASS_NAMES) - {IGNORE}
+        if unknown:
+            raise ValueError(f"labels of image {i} hold unknown label values {sorted(unknown)}")
+        yuv = cv2.cvtColor(img, cv2.COLOR_BGR2YUV).astype(float)
+        for cls in CLASS_NAMES:
+            mask = cv2.erode((lab == cls).astype(np.uint8), kernel) if erode else lab == cls
+            if np.any(mask):
+                found.setdefault(cls, []).append(yuv[mask.astype(bool)])
+    return {cls: np.concatenate(parts) for cls, parts in found.items()}
+
+
+def calibrate(
+    images: Sequence[NDArray[np.uint8]],
+    labels: Sequence[NDArray[np.uint8]],
+    *,
+    components_per_colour: int = 2,
+    tip_components: int = 2,
+    max_pixels: int = 4000,
+    quantile: float = 0.005,
+    seed: int = 0,
+    source: str = "",
+) -> ColourModel:
+    """Fit the face and tip mixtures from labelled example images.
+
+    Args:
+        images: BGR ``uint8`` photos.
+        labels: one label image per photo (module docstring for the values); every ring colour
+            and the tip must be labelled somewhere.
+        components_per_colour: mixture components per ring colour.
+        tip_components: mixture components of the tip model.
+        max_pixels: at most this many pixels per class are used (a seeded subsample).
+        quantile: each threshold lets this fraction of its own training pixels fail [ours].
+        seed: seed of the subsample and of the EM initialisation.
+        source: a note stored in the model (where its data came from).
+
+    Returns:
+        The fitted :class:`ColourModel`.
+    """
+    from sklearn.mixture import GaussianMixture
+
+    at_least(components_per_colour, 1, "components_per_colour")
+    at_least(tip_components, 1, "tip_components")
+    at_least(max_pixels, 10, "max_pixels")
+    if not 0 < quantile < 0.5:
+        raise ValueError(f"quantile must lie in (0, 0.5), got {quantile}")
+    pixels = training_pixels(images, labels)
+    missing = [CLASS_NAMES[c] for c in (*RING_CLASSES, TIP) if len(pixels.get(c, ())) < 10]
+    if missing:
+        raise ValueError(f"the labels hold (almost) no pixels of: {', '.join(missing)}")
+    rng = np.random.default_rng(seed)
+
+    def fit(x: Array, k: int, cls: int) -> Mixture:
+        if len(x) > max_pixels:
+            x = x[rng.choice(len(x), max_pixels, replace=False)]
+        gmm = GaussianMixture(k, covariance_type="full", reg_covar=1.0, random_state=seed).fit(x)
+        return Mixture(gmm.weights_, gmm.means_, gmm.covariances_, np.full(k, cls, np.int64))
+
+    parts = [fit(pixels[c], components_per_colour, c) for c in RING_CLASSES]
+    counts = np.array([len(pixels[c]) for c in RING_CLASSES], float)
+    face = Mixture(
+        weights=np.concatenate([p.weights * n for p, n in zip(parts, counts, strict=True)])
+        / counts.sum(),
+        means=np.concatenate([p.means for p in parts]),
+        covariances=np.concatenate([p.covariances for p in parts]),
+        classes=np.concatenate([p.classes for p in parts]),
+    )
+    tip = fit(pixels[TIP], tip_components, TIP)
+    face_px = np.concatenate([pixels[c] for c in RING_CLASSES])
+    face_ll = logsumexp_rows(face.component_log_densities(face_px))
+    tip_ll = logsumexp_rows(tip.component_log_densities(pixels[TIP]))
+    return ColourModel(
+        face=face,
+        tip=tip,
+        face_threshold=float(np.quantile(face_ll, quantile)),
+        tip_threshold=float(np.quantile(tip_ll, quantile)),
+        source=source,
+    )
+
+
+def confusion(model: ColourModel, pixels: dict[int, Array]) -> dict[str, dict[str, float]]:
+    """For each labelled class, the fraction of its pixels the model puts in each class."""
+    out: dict[str, dict[str, float]] = {}
+    for cls, x in sorted(pixels.items()):
+        got = model.classify_yuv(x)
+        out[CLASS_NAMES[cls]] = {
+            CLASS_NAMES[k]: float(np.mean(got == k)) for k in CLASS_NAMES if np.any(got == k)
+        }
+    return out
