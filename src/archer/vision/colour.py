@@ -122,7 +122,7 @@ class ColourModel:
 
     def classify(self, bgr: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """Class of every pixel of a BGR ``uint8`` image, shape ``(h, w)``."""
-        yuv = cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV)
+        yuv = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV), np.uint8)
         shift = np.uint8(8 - QUANT_BITS)
         q = (yuv >> shift).astype(np.int32)
         index = (q[..., 0] << 2 * QUANT_BITS) | (q[..., 1] << QUANT_BITS) | q[..., 2]
@@ -188,7 +188,9 @@ def training_pixels(
 ) -> dict[int, Array]:
     """YUV pixels of each labelled class, away from the class boundaries by ``erode`` pixels."""
     if len(images) != len(labels) or not images:
-        raise ValueError(f"need as many label images as images (≥ 1), got {len(images)}, {len(labels)}")
+        raise ValueError(
+            f"need one label image per image (≥ 1), got {len(images)} and {len(labels)}"
+        )
     found: dict[int, list[Array]] = {}
     kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
     for i, (img, lab) in enumerate(zip(images, labels, strict=True)):

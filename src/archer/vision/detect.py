@@ -143,7 +143,7 @@ def read_image(path: str | Path) -> NDArray[np.uint8]:
     image = cv2.imdecode(data, cv2.IMREAD_COLOR)
     if image is None:
         raise ImageError(f"{path} is not an image OpenCV can read")
-    return image
+    return np.asarray(image, np.uint8)
 
 
 def check_image(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -157,7 +157,7 @@ def check_image(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
     if arr.dtype != np.uint8:
         raise ImageError(f"the image must be uint8, got {arr.dtype}")
     if arr.ndim == 3 and arr.shape[2] == 4:
-        arr = cv2.cvtColor(arr, cv2.COLOR_BGRA2BGR)
+        arr = np.asarray(cv2.cvtColor(arr, cv2.COLOR_BGRA2BGR), np.uint8)
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise ImageError(f"the image must be a colour image (h, w, 3), got shape {arr.shape}")
     if min(arr.shape[:2]) < 16:
@@ -195,14 +195,26 @@ def _class_at(classes: NDArray[np.uint8], pts: Array) -> NDArray[np.uint8]:
     return classes[v, u]
 
 
-def ring_outlines(classes: NDArray[np.uint8], probe: float = 3.0) -> list[tuple[float, Array]]:
+def ring_outlines(
+    classes: NDArray[np.uint8], probe: float = 3.0, max_points: int = 200
+) -> list[tuple[float, Array]]:
     """Edge points of the discs of colours ≤ k (k = 1..5) with their radii in face radii.
 
     Only points with colour k just inside and colour k + 1 (background past white) just
     outside, ``probe`` pixels away along the normal, are kept: edges against the shaft, the
     fletching or the tip are occlusions, not rings. Contour pixels lie half a pixel inside the
-    edge, so every point is moved half a pixel outwards.
+    edge, so every point is moved half a pixel outwards. At most about ``max_points`` evenly
+    spaced points are kept per ring.
     """
+    face = ((classes >= 1) & (classes <= 5)).astype(np.uint8)
+    contours, _ = cv2.findContours(face, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        raise TargetNotFound("no archery face in the image: none of its ring colours found")
+    x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
+    pad = int(0.1 * max(w, h)) + 8
+    x0, y0 = max(x - pad, 0), max(y - pad, 0)
+    classes = classes[y0 : y + h + pad, x0 : x + w + pad]  # work on the face's region only
+    offset = np.array([x0, y0], float)
     raw = [((classes >= 1) & (classes <= k)).astype(np.uint8) for k in range(1, 6)]
     areas = [_outline(m)[2] for m in raw]
     sizes = [np.sqrt(a / np.pi) / (0.2 * k) for k, a in enumerate(areas, 1) if a > 20]
@@ -213,16 +225,15 @@ def ring_outlines(classes: NDArray[np.uint8], probe: float = 3.0) -> list[tuple[
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     out = []
     for k, mask in enumerate(raw, 1):
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
-        pts, normal, area = _outline(mask)
+        closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+        pts, normal, area = _outline(np.asarray(cv2.morphologyEx(closed, cv2.MORPH_OPEN, kernel)))
         if area <= 30:
             continue
         inside = _class_at(classes, pts - probe * normal) == k
         outside = _class_at(classes, pts + probe * normal) == (k + 1 if k < 5 else 0)
         pts = pts[inside & outside] + 0.5 * normal[inside & outside]
         if len(pts) >= 12:
-            out.append((0.2 * k, pts))
+            out.append((0.2 * k, pts[:: max(1, len(pts) // max_points)] + offset))
     return out
 
 
@@ -262,7 +273,9 @@ def _residuals(g: Array, ph: Array, radii: Array) -> Array:
     return np.hypot(q[:, 0], q[:, 1]) / np.abs(q[:, 2]) - radii
 
 
-def fit_face(outlines: list[tuple[float, Array]], config: DetectorConfig) -> tuple[Array, float, int]:
+def fit_face(
+    outlines: list[tuple[float, Array]], config: DetectorConfig
+) -> tuple[Array, float, int]:
     """The image → plane map G (in face radii), the RMS of the kept points, the rings used.
 
     Raises:
@@ -318,18 +331,18 @@ def orient(g: Array, width: int, height: int) -> Array:
     cx = (width - 1) / 2
     v_up = np.cross(g[2], np.array([1.0, 0.0, -cx]))
     up = g[:2] @ v_up
-    centre_px = _to_pixel(np.linalg.solve(g, [0.0, 0.0, 1.0]))
+    centre_px = _to_pixel(np.linalg.solve(g, np.array([0.0, 0.0, 1.0])))
 
     def plane(p: Array) -> Array:
         q = g @ np.array([p[0], p[1], 1.0])
         return q[:2] / q[2]
 
     step = 0.02 * min(width, height)
-    if up @ plane(centre_px + [0.0, -step]) < 0:
+    if up @ plane(centre_px + np.array([0.0, -step])) < 0:
         up = -up
     up /= np.linalg.norm(up)
     lateral = np.array([-up[1], up[0]])
-    if lateral @ plane(centre_px + [-step, 0.0]) < 0:
+    if lateral @ plane(centre_px + np.array([-step, 0.0])) < 0:
         lateral = -lateral
     return np.vstack([lateral @ g[:2], up @ g[:2], g[2]])
 
@@ -356,7 +369,9 @@ def _polygon(points: Array) -> tuple[float, Array]:
     return float(abs(area)), cxy
 
 
-def find_tips(classes: NDArray[np.uint8], g_m: Array, config: DetectorConfig) -> list[tuple[Array, float]]:
+def find_tips(
+    classes: NDArray[np.uint8], g_m: Array, config: DetectorConfig
+) -> list[tuple[Array, float]]:
     """Tip-sized blobs as (centre on the plane in metres, area ratio to the tip's disc)."""
     mask = (classes == TIP).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))

@@ -221,8 +221,9 @@ class Rendering:
     Attributes:
         image: the photo, ``uint8`` BGR (OpenCV's order), shape ``(h, w, 3)``.
         labels: per-pixel class before lighting and noise, ``uint8`` ``(h, w)``: 0 other,
-            1 gold, 2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 255 unlabelled (a dividing line, or a pixel across a
-            boundary). The label format read by :func:`archer.vision.colour.calibrate`.
+            1 gold, 2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 255 unlabelled (a dividing
+            line, or a pixel across a boundary). The label format read by
+            :func:`archer.vision.colour.calibrate`.
         hits: the arrows' hit points (lateral, vertical), metres, shape ``(k, 2)``.
         centre_px: pixel position of the face centre.
         tips_px: pixel positions of the hit points, shape ``(k, 2)``.
@@ -325,8 +326,8 @@ def render(
             pts = np.round(((poly + 0.5) * s - 0.5) * 16).astype(np.int32)
             cv2.fillConvexPoly(colour, pts, rgb, lineType=cv2.LINE_AA, shift=4)
             cv2.fillConvexPoly(labels, pts, label, shift=4)
-    image = cv2.resize(colour, (w, h), interpolation=cv2.INTER_AREA)
-    image = _expose(image, conditions, rng)
+    small = np.asarray(cv2.resize(colour, (w, h), interpolation=cv2.INTER_AREA), np.float32)
+    image = _expose(small, conditions, rng)
     tips = _apply(plane_to_image, hit_arr) if hit_arr.size else np.zeros((0, 2))
     return Rendering(
         image=image,
@@ -416,14 +417,14 @@ def _expose(
     light = light * (1 - 0.5 * conditions.vignetting * (x**2 + y**2))
     out = image * light[..., None] * np.asarray(conditions.white_balance, np.float32)
     if conditions.blur_sigma > 0:
-        out = cv2.GaussianBlur(out, (0, 0), conditions.blur_sigma)
+        out = np.asarray(cv2.GaussianBlur(out, (0, 0), conditions.blur_sigma), np.float32)
     if conditions.noise_std > 0:
         out = out + rng.normal(0.0, conditions.noise_std, out.shape).astype(np.float32)
     bgr = np.ascontiguousarray(np.clip(np.rint(out), 0, 255).astype(np.uint8)[..., ::-1])
     if conditions.jpeg_quality is not None:
         ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, conditions.jpeg_quality])
         assert ok
-        bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        bgr = np.asarray(cv2.imdecode(buf, cv2.IMREAD_COLOR), np.uint8)
     return bgr
 
 
