@@ -37,6 +37,11 @@ def _root(
     """Learning to aim from multidimensional feedback."""
 
 
+from archer.cli.vision import register as _register_vision  # noqa: E402
+
+_register_vision(app)
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``archer`` and ``python -m archer``."""
     try:

@@ -286,3 +286,22 @@ def confusion(model: ColourModel, pixels: dict[int, Array]) -> dict[str, dict[st
             CLASS_NAMES[k]: float(np.mean(got == k)) for k in CLASS_NAMES if np.any(got == k)
         }
     return out
+
+
+def label_path(image_path: str | Path) -> Path:
+    """Where the labels of a photo live: ``NAME.labels.png`` beside ``NAME.jpg``."""
+    path = Path(image_path)
+    return path.with_name(path.stem + ".labels.png")
+
+
+def read_labels(path: str | Path, shape: tuple[int, int]) -> NDArray[np.uint8]:
+    """Read a label image (8-bit, one channel) that must have the photo's ``shape`` (h, w)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no label image {path} (labels go in NAME.labels.png)")
+    labels = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if labels is None or labels.ndim != 2 or labels.dtype != np.uint8:
+        raise ImageError(f"{path} is not an 8-bit one-channel label image")
+    if labels.shape != shape:
+        raise ImageError(f"{path} has shape {labels.shape}, its photo has {shape}")
+    return np.asarray(labels, np.uint8)

@@ -206,12 +206,13 @@ def ring_outlines(
     edge, so every point is moved half a pixel outwards. At most about ``max_points`` evenly
     spaced points are kept per ring.
     """
-    face = ((classes >= 1) & (classes <= 5)).astype(np.uint8)
-    contours, _ = cv2.findContours(face, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    # Gold, red and blue are the face's chromatic colours: their disc (0.6 R) locates the face.
+    inner = ((classes >= 1) & (classes <= 3)).astype(np.uint8)
+    contours, _ = cv2.findContours(inner, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
-        raise TargetNotFound("no archery face in the image: none of its ring colours found")
+        raise TargetNotFound("no archery face in the image: no gold, red or blue region")
     x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
-    pad = int(0.1 * max(w, h)) + 8
+    pad = int(0.5 * max(w, h)) + 8  # the face is 1/0.6 times that disc
     x0, y0 = max(x - pad, 0), max(y - pad, 0)
     classes = classes[y0 : y + h + pad, x0 : x + w + pad]  # work on the face's region only
     offset = np.array([x0, y0], float)
@@ -372,15 +373,30 @@ def _polygon(points: Array) -> tuple[float, Array]:
 def find_tips(
     classes: NDArray[np.uint8], g_m: Array, config: DetectorConfig
 ) -> list[tuple[Array, float]]:
-    """Tip-sized blobs as (centre on the plane in metres, area ratio to the tip's disc)."""
+    """Tip-sized blobs as (centre on the plane in metres, area ratio to the tip's disc).
+
+    Blobs closer than a tip diameter on the plane are one tip (a shaft or fletching drawn
+    across it may cut it in two); the convex hull of their pixels is measured.
+    """
     mask = (classes == TIP).astype(np.uint8)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # symmetric: no shift
+    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross), np.uint8)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    groups: list[tuple[Array, Array]] = []  # (plane centre, image points)
+    for contour in contours:
+        pts = contour[:, 0, :].astype(float)
+        centre = _to_plane(g_m, pts).mean(axis=0)
+        for i, (c, p) in enumerate(groups):
+            if np.hypot(*(c - centre)) < config.tip_diameter:
+                groups[i] = (c, np.vstack([p, pts]))
+                break
+        else:
+            groups.append((centre, pts))
     disc = np.pi * (config.tip_diameter / 2) ** 2
     lo, hi = config.tip_area_range
     tips, largest = [], 0.0
-    for contour in contours:
-        hull = cv2.convexHull(contour)[:, 0, :].astype(float)
+    for _, pts in groups:
+        hull = cv2.convexHull(pts.astype(np.float32))[:, 0, :].astype(float)
         if len(hull) < 3:
             continue
         area, centre = _polygon(_to_plane(g_m, hull))
@@ -447,7 +463,12 @@ def detect(
 def confidence_score(ring_rms: float, tip_area_ratio: float) -> float:
     """Confidence in (0, 1] from the ring fit's RMS (face radii) and the tip's area ratio [ours].
 
-    exp(−(rms/0.006)²) · exp(−(ln ratio / 0.6)²): 1 for a perfect fit and a whole tip; 0.5
-    at an RMS of 0.5 % of the face radius or a tip half or twice its size.
+    exp(−(rms/0.015)²) · exp(−(ln(ratio/0.75)/0.8)²). Scales from the renderer's images: a good
+    fit leaves an RMS of about 0.005 face radii (about half a pixel), and a whole tip measures
+    about 0.75 of its disc (its outline runs through the centres of its edge pixels and the shaft
+    hides part of it). Confidence falls below 0.5 at an RMS of 0.0125 face radii, or a tip under
+    0.39 or over 1.46 times its disc.
     """
-    return float(np.exp(-((ring_rms / 0.006) ** 2) - (np.log(tip_area_ratio) / 0.6) ** 2))
+    fit = (ring_rms / 0.015) ** 2
+    tip = (np.log(tip_area_ratio / 0.75) / 0.8) ** 2
+    return float(np.exp(-fit - tip))

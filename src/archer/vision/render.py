@@ -240,8 +240,8 @@ class Rendering:
 
 def _zone_class(radius: Array, face_radius: float) -> NDArray[np.uint8]:
     """Colour class of each radius on the face: zones 1–2 gold … 9–10 white; 0 outside."""
-    zone = np.ceil(radius / (face_radius / 10)).clip(1, 11)
-    cls = ((zone + 1) // 2).astype(np.uint8)  # 1..5, 6 outside
+    zone = np.ceil(radius * np.float32(10 / face_radius)).clip(1, 11).astype(np.uint8)
+    cls = (zone + 1) // 2  # 1..5, 6 outside
     cls[radius > face_radius] = OTHER
     return cls
 
@@ -355,10 +355,9 @@ def _render_plane(
 ) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
     """Colour and labels of the plane x = D at ``s``× resolution (every pixel sees the plane)."""
     w, h = camera.width * s, camera.height * s
-    u = (np.arange(w) + 0.5) / s - 0.5
-    v = (np.arange(h) + 0.5) / s - 0.5
-    uu, vv = np.meshgrid(u, v)
-    inv = np.linalg.inv(plane_to_image)
+    uu = ((np.arange(w, dtype=np.float32) + 0.5) / s - 0.5)[None, :]
+    vv = ((np.arange(h, dtype=np.float32) + 0.5) / s - 0.5)[:, None]
+    inv = np.linalg.inv(plane_to_image).astype(np.float32)
     den = inv[2, 0] * uu + inv[2, 1] * vv + inv[2, 2]
     if np.any(den <= 0):  # den = 1/depth of the plane point seen by the pixel
         raise ValueError("part of the image does not see the target plane; aim the camera at it")
@@ -366,33 +365,41 @@ def _render_plane(
     ver = (inv[1, 0] * uu + inv[1, 1] * vv + inv[1, 2]) / den
     radius = np.hypot(lat, ver)
     face_r = scene.face_diameter / 2
-    labels = _zone_class(radius, face_r)
-    palette = np.zeros((7, 3), np.float32)
-    for cls, rgb in FACE_RGB.items():
-        palette[cls] = rgb
-    palette[TIP] = TIP_RGB
-    colour = palette[labels]
-
+    paint = _zone_class(radius, face_r)  # 0 outside, 1..5 colours; then 6 tip, 7 boss, 8 wall
     on_boss = (np.abs(lat) <= scene.boss_size / 2) & (np.abs(ver) <= scene.boss_size / 2)
-    outside = labels == OTHER
-    texture = cv2.resize(
-        rng.normal(0.0, 1.0, (12, 16)).astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC
-    )
-    grain = rng.normal(0.0, 1.0, (h, w)).astype(np.float32)
-    boss = np.asarray(BOSS_RGB, np.float32) * (1 + 0.06 * texture + 0.05 * grain)[..., None]
-    wall = np.asarray(WALL_RGB, np.float32) * (1 + 0.12 * texture + 0.03 * grain)[..., None]
-    colour[outside & on_boss] = boss[outside & on_boss]
-    colour[outside & ~on_boss] = wall[outside & ~on_boss]
-
-    if scene.line_width > 0:
-        for k in (1, 3, 5, 7, 9):  # zone boundaries inside one colour
-            on_line = np.abs(radius - k * face_r / 10) < scene.line_width / 2
-            colour[on_line] = FACE_RGB[WHITE] if k == 7 else FACE_RGB[BLACK]
-            labels[on_line] = IGNORE  # a line is not its zone's colour
+    paint[paint == OTHER] = np.where(on_boss[paint == OTHER], 7, 8)
+    if scene.line_width > 0:  # zone boundaries inside one colour: 9 black line, 10 white line
+        zone = radius / (face_r / 10)
+        k = np.rint(zone)
+        on_line = (
+            (k % 2 == 1) & (k <= 9) & (np.abs(zone - k) < scene.line_width / 2 / (face_r / 10))
+        )
+        paint[on_line] = np.where(k[on_line] == 7, 10, 9)
     for hit in hits:
-        on_tip = np.hypot(lat - hit[0], ver - hit[1]) <= scene.tip_diameter / 2
-        colour[on_tip] = TIP_RGB
-        labels[on_tip] = TIP
+        paint[np.hypot(lat - hit[0], ver - hit[1]) <= scene.tip_diameter / 2] = TIP
+    palette = np.array(
+        [
+            (0, 0, 0),
+            *(FACE_RGB[c] for c in RING_CLASSES),
+            TIP_RGB,
+            BOSS_RGB,
+            WALL_RGB,
+            FACE_RGB[BLACK],
+            FACE_RGB[WHITE],
+        ],
+        np.float32,
+    )
+    texture = cv2.resize(
+        rng.standard_normal((12, 16), dtype=np.float32), (w, h), interpolation=cv2.INTER_CUBIC
+    )
+    grain = rng.standard_normal((h, w), dtype=np.float32)
+    tex_amp = np.zeros(11, np.float32)
+    grain_amp = np.zeros(11, np.float32)
+    tex_amp[7:9], grain_amp[7:9] = (0.06, 0.12), (0.05, 0.03)  # boss, wall
+    shade = 1 + tex_amp[paint] * texture + grain_amp[paint] * grain
+    colour = palette[paint] * shade[..., None]
+    to_label = np.array([OTHER, *RING_CLASSES, TIP, OTHER, OTHER, IGNORE, IGNORE], np.uint8)
+    labels = to_label[paint]  # a dividing line is not its zone's colour: unlabelled
     return colour, labels
 
 

@@ -1,0 +1,208 @@
+"""``archer vision ...``: render labelled test photos, calibrate the colour models, detect a hit,
+and run a whole ARCHER session whose every feedback comes from a photo.
+
+OpenCV is imported only when a command runs, so ``archer`` works without the ``vision`` extra.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+app = typer.Typer(
+    help="Feedback from a camera: find the face and the arrow in a photo.",
+    no_args_is_help=True,
+)
+
+
+def register(root: typer.Typer) -> None:
+    """Add ``archer vision`` to the root app."""
+    root.add_typer(app, name="vision")
+
+
+@app.command("render")
+def render_cmd(
+    out_dir: Annotated[Path, typer.Argument(help="Folder for the photos, labels and truth.")],
+    count: Annotated[int, typer.Option(help="How many photos.")] = 4,
+    seed: int = typer.Option(0, help="Root seed; photo i uses SeedSequence(seed, spawn_key=(i,))."),
+) -> None:
+    """Write random labelled photos: NAME.jpg, NAME.labels.png (for calibrate), NAME.json."""
+    import cv2
+
+    from archer._validation import at_least
+    from archer.vision.colour import label_path
+    from archer.vision.render import random_rendering
+
+    at_least(count, 1, "count")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for i in range(count):
+        shot = random_rendering(np.random.SeedSequence(seed, spawn_key=(i,)))
+        image = out_dir / f"shot_{i + 1:03d}.jpg"
+        cv2.imwrite(str(image), shot.image, [cv2.IMWRITE_JPEG_QUALITY, 100])
+        cv2.imwrite(str(label_path(image)), shot.labels)
+        truth = {
+            "hits": shot.hits.tolist(),
+            "centre_px": shot.centre_px.tolist(),
+            "tips_px": shot.tips_px.tolist(),
+            "plane_to_image": shot.plane_to_image.tolist(),
+        }
+        image.with_suffix(".json").write_text(json.dumps(truth, indent=1))
+        lat, ver = shot.hits[0]
+        typer.echo(f"{image}  true hit ({lat:+.4f}, {ver:+.4f}) m")
+
+
+@app.command("calibrate")
+def calibrate_cmd(
+    images: Annotated[
+        list[Path], typer.Argument(help="Photos, each with NAME.labels.png beside it.")
+    ],
+    out: Annotated[Path, typer.Option(help="Where to write the colour models.")] = Path(
+        "colours.json"
+    ),
+    components: Annotated[int, typer.Option(help="Mixture components per ring colour.")] = 2,
+    seed: Annotated[int, typer.Option(help="Seed of the pixel subsample and of EM.")] = 0,
+) -> None:
+    """Fit the face and tip colour models (YUV GMMs) from labelled photos."""
+    from archer.vision.colour import (
+        CLASS_NAMES,
+        calibrate,
+        confusion,
+        label_path,
+        read_labels,
+        training_pixels,
+    )
+    from archer.vision.detect import read_image
+
+    photos = [read_image(p) for p in images]
+    labels = [
+        read_labels(label_path(p), im.shape[:2]) for p, im in zip(images, photos, strict=True)
+    ]
+    source = f"archer vision calibrate on {len(images)} photo(s): " + " ".join(
+        p.name for p in images
+    )
+    model = calibrate(photos, labels, components_per_colour=components, seed=seed, source=source)
+    model.save(out)
+    table = confusion(model, training_pixels(photos, labels))
+    typer.echo(f"wrote {out}; labelled pixels classified as their own label:")
+    for name in CLASS_NAMES.values():
+        if name in table:
+            typer.echo(f"  {name:6s} {100 * table[name].get(name, 0.0):6.2f} %")
+
+
+def _config(face_diameter: float, tip_diameter: float, max_radius: float | None):  # type: ignore[no-untyped-def]
+    from archer.vision.detect import DetectorConfig
+
+    return DetectorConfig(
+        face_diameter=face_diameter, tip_diameter=tip_diameter, max_radius=max_radius
+    )
+
+
+@app.command("detect")
+def detect_cmd(
+    image: Annotated[Path, typer.Argument(help="A colour photo of the face with one arrow.")],
+    show: Annotated[
+        Path | None, typer.Option(help="Save the photo with the detection drawn on it.")
+    ] = None,
+    model: Annotated[
+        Path | None, typer.Option(help="Colour models from calibrate (default: shipped).")
+    ] = None,
+    face_diameter: Annotated[
+        float, typer.Option(help="Face diameter, metres (the scale of the hit).")
+    ] = 0.5,
+    tip_diameter: Annotated[
+        float, typer.Option(help="Diameter of the coloured arrow tip, metres.")
+    ] = 0.03,
+    max_radius: Annotated[
+        float | None,
+        typer.Option(
+            help="Accept hits up to this far from the centre, metres (default: the face)."
+        ),
+    ] = None,
+) -> None:
+    """Print the hit (lateral, vertical) in metres; +lateral is the archer's left, + is up.
+
+    Exit code 0: a reliable hit; 2: a hit with low confidence (printed, flagged); 1: an error
+    (no face, no arrow, several arrows, arrow off the face, unreadable file).
+    """
+    import cv2
+
+    from archer.vision.annotate import annotate
+    from archer.vision.colour import ColourModel
+    from archer.vision.detect import detect, read_image
+
+    config = _config(face_diameter, tip_diameter, max_radius)
+    photo = read_image(image)
+    found = detect(photo, ColourModel.load(model) if model else None, config)
+    lat, ver = found.hit
+    typer.echo(
+        f"hit: lateral {lat:+.4f} m, vertical {ver:+.4f} m (distance {found.distance:.4f} m), "
+        f"confidence {found.confidence:.2f}"
+    )
+    if show is not None:
+        if not cv2.imwrite(str(show), annotate(photo, found, config)):
+            raise OSError(f"could not write {show}")
+        typer.echo(f"wrote {show}")
+    if not found.reliable:
+        typer.echo(
+            f"archer: warning: low confidence ({found.confidence:.2f} < {config.low_confidence})",
+            err=True,
+        )
+        raise typer.Exit(2)
+
+
+@app.command("demo")
+def demo_cmd(
+    trials: Annotated[
+        int, typer.Option(help="Shots to fire (shots without a measurement count).")
+    ] = 30,
+    seed: Annotated[int, typer.Option(help="Seed of ARCHER and of the photos.")] = 0,
+    stop_within: Annotated[
+        float, typer.Option(help="Stop at the first measured hit this close, m.")
+    ] = 0.05,
+    save_dir: Annotated[Path | None, typer.Option(help="Write every photo there.")] = None,
+    model: Annotated[
+        Path | None, typer.Option(help="Colour models from calibrate (default: shipped).")
+    ] = None,
+) -> None:
+    """A whole ARCHER session where every feedback is measured in a rendered photo."""
+    from archer import ARCHER, ArcheryTask
+    from archer.experiments.camera import run_camera_session
+    from archer.vision.colour import ColourModel
+
+    task = ArcheryTask()
+    learner = ARCHER(task.theta0, seed=seed)
+    result = run_camera_session(
+        task,
+        learner,
+        trials=trials,
+        stop_within=stop_within,
+        model=ColourModel.load(model) if model else None,
+        seed=np.random.SeedSequence(seed, spawn_key=(1,)),
+        image_dir=save_dir,
+    )
+    typer.echo(f"{'shot':>4}  {'true hit (m)':>18}  {'measured (m)':>18}  {'conf':>4}  note")
+    for k, shot in enumerate(result.trials, 1):
+        true = "never arrived" if shot.true_hit is None else _pair(shot.true_hit)
+        seen = "-" if shot.detected is None else _pair(shot.detected)
+        conf = "-" if shot.confidence is None else f"{shot.confidence:.2f}"
+        note = ("fallback shot; " if shot.fallback else "") + (
+            f"not told: {shot.failure}" if shot.failure else "told"
+        )
+        typer.echo(f"{k:>4}  {true:>18}  {seen:>18}  {conf:>4}  {note}")
+    first = result.first_hit(stop_within)
+    errors = result.measurement_errors
+    typer.echo(
+        f"stopped: {result.stop_reason} after {result.n_trials} shots; first true hit within "
+        f"{stop_within} m: {first if first else 'none'}; measurement error median "
+        f"{1000 * np.median(errors):.1f} mm over {errors.size} told shots"
+        if errors.size
+        else f"stopped: {result.stop_reason} after {result.n_trials} shots; nothing measured"
+    )
+
+
+def _pair(v: np.ndarray) -> str:
+    return f"({v[0]:+.3f}, {v[1]:+.3f})"
