@@ -65,8 +65,16 @@ def calibrate_cmd(
     ),
     components: Annotated[int, typer.Option(help="Mixture components per ring colour.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed of the pixel subsample and of EM.")] = 0,
+    max_pixels: Annotated[
+        int, typer.Option(help="Pixels used per labelled class, at most.")
+    ] = 4000,
 ) -> None:
-    """Fit the face and tip colour models (YUV GMMs) from labelled photos."""
+    """Fit the face and tip colour models (YUV GMMs) from labelled photos.
+
+    Labels: NAME.labels.png beside each NAME.jpg, one 8-bit value per pixel: 0 other, 1 gold,
+    2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 255 unlabelled (``archer vision render``
+    writes such files).
+    """
     from archer.vision.colour import (
         CLASS_NAMES,
         calibrate,
@@ -84,7 +92,14 @@ def calibrate_cmd(
     source = f"archer vision calibrate on {len(images)} photo(s): " + " ".join(
         p.name for p in images
     )
-    model = calibrate(photos, labels, components_per_colour=components, seed=seed, source=source)
+    model = calibrate(
+        photos,
+        labels,
+        components_per_colour=components,
+        max_pixels=max_pixels,
+        seed=seed,
+        source=source,
+    )
     model.save(out)
     table = confusion(model, training_pixels(photos, labels))
     typer.echo(f"wrote {out}; labelled pixels classified as their own label:")

@@ -91,13 +91,17 @@ class ColourModel:
 
     A pixel is *tip* if its tip log-likelihood passes ``tip_threshold`` and beats its face
     log-likelihood; otherwise a *ring colour* (that of its most likely face component) if its
-    face log-likelihood passes ``face_threshold``; otherwise *other*.
+    face log-likelihood passes ``face_threshold``; otherwise *other*. With a ``background``
+    mixture (fitted on the pixels labelled *other*, [ours]) a pixel must also be more likely
+    under the face or tip model than under the background's: a likelihood-ratio test that keeps
+    a pale boss under warm light from passing for the white ring.
     """
 
     face: Mixture
     tip: Mixture
     face_threshold: float
     tip_threshold: float
+    background: Mixture | None = None
     source: str = ""
 
     def classify_yuv(self, yuv: Array) -> NDArray[np.uint8]:
@@ -107,8 +111,13 @@ class ColourModel:
         face_ll = logsumexp_rows(face)
         out = np.full(len(yuv), OTHER, np.uint8)
         ring = face_ll >= self.face_threshold
+        tip = (tip_ll >= self.tip_threshold) & (tip_ll > face_ll)
+        if self.background is not None:
+            bg_ll = logsumexp_rows(self.background.component_log_densities(yuv))
+            ring &= face_ll > bg_ll
+            tip &= tip_ll > bg_ll
         out[ring] = self.face.classes[np.argmax(face[ring], axis=1)]
-        out[(tip_ll >= self.tip_threshold) & (tip_ll > face_ll)] = TIP
+        out[tip] = TIP
         return out
 
     @cached_property
@@ -138,6 +147,7 @@ class ColourModel:
                 "tip_threshold": self.tip_threshold,
                 "face": self.face.to_dict(),
                 "tip": self.tip.to_dict(),
+                "background": None if self.background is None else self.background.to_dict(),
             },
             indent=1,
         )
@@ -152,6 +162,9 @@ class ColourModel:
             return cls(
                 face=Mixture.from_dict(data["face"]),
                 tip=Mixture.from_dict(data["tip"]),
+                background=Mixture.from_dict(data["background"])
+                if data.get("background")
+                else None,
                 face_threshold=float(data["face_threshold"]),
                 tip_threshold=float(data["tip_threshold"]),
                 source=str(data.get("source", "")),
@@ -215,6 +228,7 @@ def calibrate(
     *,
     components_per_colour: int = 2,
     tip_components: int = 2,
+    background_components: int = 4,
     max_pixels: int = 4000,
     quantile: float = 0.005,
     seed: int = 0,
@@ -228,6 +242,8 @@ def calibrate(
             and the tip must be labelled somewhere.
         components_per_colour: mixture components per ring colour.
         tip_components: mixture components of the tip model.
+        background_components: components of the background model, fitted on the pixels
+            labelled *other*; 0 for none (the paper's two models alone).
         max_pixels: at most this many pixels per class are used (a seeded subsample).
         quantile: each threshold lets this fraction of its own training pixels fail [ours].
         seed: seed of the subsample and of the EM initialisation.
@@ -240,6 +256,7 @@ def calibrate(
 
     at_least(components_per_colour, 1, "components_per_colour")
     at_least(tip_components, 1, "tip_components")
+    at_least(background_components, 0, "background_components")
     at_least(max_pixels, 10, "max_pixels")
     if not 0 < quantile < 0.5:
         raise ValueError(f"quantile must lie in (0, 0.5), got {quantile}")
@@ -265,6 +282,11 @@ def calibrate(
         classes=np.concatenate([p.classes for p in parts]),
     )
     tip = fit(pixels[TIP], tip_components, TIP)
+    background = None
+    if background_components:
+        if len(pixels.get(OTHER, ())) < 10:
+            raise ValueError("the labels hold (almost) no pixels of: other (the background)")
+        background = fit(pixels[OTHER], background_components, OTHER)
     face_px = np.concatenate([pixels[c] for c in RING_CLASSES])
     face_ll = logsumexp_rows(face.component_log_densities(face_px))
     tip_ll = logsumexp_rows(tip.component_log_densities(pixels[TIP]))
@@ -273,6 +295,7 @@ def calibrate(
         tip=tip,
         face_threshold=float(np.quantile(face_ll, quantile)),
         tip_threshold=float(np.quantile(tip_ll, quantile)),
+        background=background,
         source=source,
     )
 

@@ -310,8 +310,8 @@ def render(
     dirs = finite_array(
         (4.0, 0.0, -2.7) if arrow_directions is None else arrow_directions, "arrow_directions"
     ).reshape(-1, 3)
-    dirs = np.broadcast_to(dirs, (hit_arr.shape[0], 3)) if hit_arr.size else dirs
-    if hit_arr.size and (dirs.shape[0] != hit_arr.shape[0] or np.any(dirs[:, 0] <= 0)):
+    dirs = np.broadcast_to(dirs, (hit_arr.shape[0], 3)) if len(dirs) == 1 else dirs
+    if dirs.shape[0] != hit_arr.shape[0] or np.any(dirs[:, 0] <= 0):
         raise ValueError(
             f"arrow_directions must be one or one per hit, each with x > 0, got {dirs.tolist()}"
         )
