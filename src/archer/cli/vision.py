@@ -24,6 +24,16 @@ def register(root: typer.Typer) -> None:
     root.add_typer(app, name="vision")
 
 
+@app.callback()
+def _need_vision() -> None:
+    """Feedback from a camera: find the face and the arrow in a photo."""
+    try:
+        import archer.vision  # noqa: F401
+    except ImportError as exc:  # one line, exit code 1, no traceback
+        typer.echo(f"archer: error: {exc}", err=True)
+        raise typer.Exit(1) from None
+
+
 @app.command("render")
 def render_cmd(
     out_dir: Annotated[Path, typer.Argument(help="Folder for the photos, labels and truth.")],
