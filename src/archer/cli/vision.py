@@ -118,14 +118,6 @@ def calibrate_cmd(
             typer.echo(f"  {name:6s} {100 * table[name].get(name, 0.0):6.2f} %")
 
 
-def _config(face_diameter: float, tip_diameter: float, max_radius: float | None):  # type: ignore[no-untyped-def]
-    from archer.vision.detect import DetectorConfig
-
-    return DetectorConfig(
-        face_diameter=face_diameter, tip_diameter=tip_diameter, max_radius=max_radius
-    )
-
-
 @app.command("detect")
 def detect_cmd(
     image: Annotated[Path, typer.Argument(help="A colour photo of the face with one arrow.")],
@@ -157,9 +149,11 @@ def detect_cmd(
 
     from archer.vision.annotate import annotate
     from archer.vision.colour import ColourModel
-    from archer.vision.detect import detect, read_image
+    from archer.vision.detect import DetectorConfig, detect, read_image
 
-    config = _config(face_diameter, tip_diameter, max_radius)
+    config = DetectorConfig(
+        face_diameter=face_diameter, tip_diameter=tip_diameter, max_radius=max_radius
+    )
     photo = read_image(image)
     found = detect(photo, ColourModel.load(model) if model else None, config)
     lat, ver = found.hit

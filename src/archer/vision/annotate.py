@@ -33,6 +33,9 @@ def annotate(
     cv2.circle(out, t, 9, (0, 0, 255), 2, cv2.LINE_AA)
     lat, ver = detection.hit
     text = f"hit ({lat:+.3f}, {ver:+.3f}) m  conf {detection.confidence:.2f}"
-    cv2.putText(out, text, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+    (w, h), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.6, 1)
+    cv2.rectangle(out, (0, 0), (w + 16, h + 16), (0, 0, 0), -1)
+    cv2.putText(
+        out, text, (8, h + 8), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA
+    )
     return out
