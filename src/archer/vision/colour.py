@@ -19,7 +19,6 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +31,6 @@ from archer.vision.errors import ImageError
 from archer.vision.render import CLASS_NAMES, IGNORE, OTHER, RING_CLASSES, TIP
 
 QUANT_BITS = 6
-DEFAULT_MODEL_FILE = "default_colours.json"
 
 
 @dataclass(frozen=True)
@@ -191,8 +189,9 @@ _DEFAULT: list[ColourModel] = []
 def default_model() -> ColourModel:
     """The shipped model, fitted on rendered images (see its ``source``); loaded once."""
     if not _DEFAULT:
-        text = resources.files("archer.vision").joinpath(DEFAULT_MODEL_FILE).read_text()
-        _DEFAULT.append(ColourModel.from_json(text))
+        from archer.vision._default_colours import MODEL_JSON
+
+        _DEFAULT.append(ColourModel.from_json(MODEL_JSON))
     return _DEFAULT[0]
 
 

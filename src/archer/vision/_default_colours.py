@@ -1,4 +1,15 @@
-{
+# ruff: noqa: E501  (generated data: the JSON text of a colour model)
+"""The shipped colour models, as the JSON text ``archer vision calibrate`` writes.
+
+Kept in a Python module so that every installation carries it. Made with::
+
+    archer vision render DIR --count 24 --seed 20261213
+    archer vision calibrate DIR/*.jpg --out default_colours.json
+
+and the file's text pasted below. Loaded by :func:`archer.vision.colour.default_model`.
+"""
+
+MODEL_JSON = """{
  "format": "archer-colour-model-1",
  "source": "fitted on 24 rendered photos: archer vision render DIR --count 24 --seed 20261213 && archer vision calibrate DIR/*.jpg --out default_colours.json (components 2, seed 0)",
  "face_threshold": -18.656801372072113,
@@ -417,4 +428,4 @@
    0
   ]
  }
-}
+}"""
