@@ -301,6 +301,8 @@ def fit_face(
         for i in range(len(outlines)):  # a ring mostly off its circle is not a ring
             if np.mean(keep[ring == i]) < 0.5:
                 keep[ring == i] = False
+        if keep.sum() < 12:
+            raise TargetNotFound("no archery face in the image: no outline fits the rings")
     used = len(np.unique(ring[keep]))
     if used < config.min_rings:
         raise TargetNotFound(
@@ -453,7 +455,7 @@ def detect(
         reliable=confidence >= config.low_confidence,
         centre_px=_to_pixel(inv @ [0.0, 0.0, 1.0]),
         tip_px=_to_pixel(inv @ [hit[0], hit[1], 1.0]),
-        image_to_plane=g_m / g_m[2, 2],
+        image_to_plane=g_m / np.linalg.norm(g_m),
         rings=rings,
         ring_rms=rms * config.face_radius,
         tip_area_ratio=ratio,
