@@ -32,7 +32,7 @@ from archer.vision.render import Camera, Scene, random_conditions, render
 DEMO_SIZE = (1280, 960)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: compare by identity
 class CameraTrial:
     """One shot of a camera session.
 

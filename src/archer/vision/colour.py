@@ -33,7 +33,7 @@ from archer.vision.render import CLASS_NAMES, IGNORE, OTHER, RING_CLASSES, TIP
 QUANT_BITS = 6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: compare by identity
 class Mixture:
     """A Gaussian mixture in YUV (0–255 per channel).
 
@@ -83,7 +83,7 @@ def logsumexp_rows(a: Array) -> Array:
     return top + np.log(np.exp(a - top[:, None]).sum(axis=1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ColourModel:
     """The face and tip mixtures with their log-likelihood thresholds.
 

@@ -3,13 +3,16 @@
 Pipeline (paper-spec §1.4; the geometry is ours):
 
 1. Classify every pixel with the colour models (:mod:`archer.vision.colour`).
-2. For each ring colour k = 1..5 (gold … white) take the region of colours ≤ k: an image of the
-   disc of radius 0.2·k·R. Closing and opening with a disc kernel fill the notches the shaft
-   cuts and remove the spurs it adds; the outline of the largest region is that disc's ellipse.
+2. Around the gold-red-blue region (the face's chromatic part, which locates it), for each ring
+   colour k = 1..5 (gold … white) take the region of colours ≤ k: an image of the disc of radius
+   0.2·k·R. Closing and opening with a disc kernel fill the notches the shaft cuts and remove the
+   spurs it adds; the outline of the largest region is that disc's ellipse. Only outline points
+   with colour k just inside and colour k + 1 just outside are kept (the rest are occlusions).
 3. Undo the perspective: find the image → plane map G (rows g₁, g₂, g₃) such that every outline
    point p of disc k satisfies ‖(g₁·p, g₂·p)‖ / (g₃·p) = 0.2·k. Writing M = g₁g₁ᵀ + g₂g₂ᵀ and
-   L = g₃g₃ᵀ this is pᵀ M p − r_k² pᵀ L p = 0, linear in (M, L): solved by SVD, with trimming of
-   outliers, then refined by Levenberg–Marquardt on the geometric residual. G is fixed up to a
+   L = g₃g₃ᵀ this is pᵀ M p − r_k² pᵀ L p = 0, linear in (M, L): solved by linear least squares
+   (Hartley-normalised points) with trimming of outliers, then refined by Levenberg–Marquardt
+   on the geometric residual. At least three rings are needed. G is fixed up to a
    rotation of the plane; it is set so that the plane's vertical is the image's vertical through
    the principal point (a level camera: its vertical vanishing point lies on the column u = cx).
 4. The tip: the blob of tip-coloured pixels; its convex hull mapped to the plane gives its centre
@@ -94,7 +97,7 @@ class DetectorConfig:
         return self.max_radius if self.max_radius is not None else self.face_radius
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: compare by identity
 class Detection:
     """A detected hit.
 

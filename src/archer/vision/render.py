@@ -214,7 +214,7 @@ class Conditions:
             raise ValueError(f"jpeg_quality must be an integer in 1..100 or None, got {q!r}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: compare by identity
 class Rendering:
     """A rendered image and its exact ground truth.
 
