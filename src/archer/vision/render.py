@@ -446,7 +446,7 @@ def random_camera(
     """A random camera pose within the documented range.
 
     Range [ours]: position x ∈ [0, 0.5] m, y ∈ [−0.7, 0.7] m, z ∈ [−0.3, 0.5] m above the face
-    centre (so the face is seen 0–25° off square-on); focal length such that the face diameter
+    centre (so the face is seen up to 27° off square-on); focal length such that the face diameter
     spans ``face_fill`` of the image height; aimed at a point within ±8 % of the view from the
     face centre; level (no roll).
     """
