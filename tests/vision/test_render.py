@@ -90,3 +90,14 @@ def test_bad_inputs_name_the_value():
         Scene(face_diameter=-0.5)
     with pytest.raises(ValueError, match="does not see the target plane"):
         render(None, camera=Camera(look_at=(-1.0, 0.0, 0.3)))
+
+
+def test_pan_and_tilt_turn_the_camera_left_and_up():
+    base = Camera(position=(0.0, 0.0, 0.0))
+    panned = Camera(position=(0.0, 0.0, 0.0), pan_deg=5.0)
+    tilted = Camera(position=(0.0, 0.0, 0.0), tilt_deg=5.0)
+    centre = Scene().centre
+    u0, v0 = base.project(centre)
+    assert panned.project(centre)[0] > u0 + 50  # turned left: the face moves right in the image
+    assert tilted.project(centre)[1] > v0 + 50  # pitched up: the face moves down
+    assert abs(base.rotation()[0, 2]) < 1e-12  # level: the image's x axis is horizontal
