@@ -37,16 +37,10 @@ def _root(
     """Learning to aim from multidimensional feedback."""
 
 
-from archer.cli import reproduce as _reproduce  # noqa: E402
+from archer.cli import reproduce, session, sweep, vision  # noqa: E402
 
-_reproduce.register(app)
-from archer.cli import sweep as _sweep  # noqa: E402
-
-_sweep.register(app)
-
-from archer.cli.session import register as _register_session  # noqa: E402
-
-_register_session(app)
+for _command in (reproduce, sweep, session, vision):
+    _command.register(app)
 
 
 def main(args: list[str] | None = None) -> None:
