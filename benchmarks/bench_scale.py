@@ -107,7 +107,7 @@ def drag(n: int, repeat: int, n_check: int) -> list[tuple[str, str, float, str, 
     error = drag_error(n_check)
     return [
         (
-            f"drag + wind (RK4, {task.steps} steps), max error vs solve_ivp {error * 1e3:.4f} mm "
+            f"drag + wind (RK4, {task.steps} steps), max error vs solve_ivp {error * 1e6:.2g} µm "
             f"over {n_check} random shots",
             f"{n:,} shots",
             seconds,
