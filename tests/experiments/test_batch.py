@@ -156,3 +156,12 @@ def test_incremental_insertion_keeps_what_a_stable_argsort_keeps(keys, width):
 def test_row_norms_match_the_learners_norm_bit_for_bit(rows):
     diff = np.array(rows, dtype=float)
     np.testing.assert_array_equal(_norms(diff), [np.linalg.norm(r) for r in diff])
+
+
+def test_power_batch_refuses_a_return_that_underflows_like_the_learner():
+    far = [ArcheryTask(target_height=-800.0)] * 2  # 800 m misses: exp(−d) underflows to 0
+    theta0 = ArcheryTask().theta0
+    with pytest.raises(ValueError, match="finite positive"):
+        run_session(far[0], PoWER(theta0, seed=0), 3)
+    with pytest.raises(ValueError, match="finite positive"):
+        run_power_batch(far, theta0, seeds(2), 3)

@@ -215,6 +215,8 @@ def run_power_batch(
         theta = mean[rows] + std[rows] * noise
         dist = batch.tell(n, rows, theta)
         value = np.exp(-dist)
+        if not np.all(value > 0):  # as PoWER._observe: the returns must stay positive
+            raise ValueError(f"reward must return a finite positive number, got {value.min()!r}")
         returns[rows, n] = value
         sub_order, sub_keys = order[rows], keys[rows]
         _insert_sorted(sub_order, sub_keys, n, -value)
