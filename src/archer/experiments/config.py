@@ -160,6 +160,8 @@ def load_config(path: str | Path) -> SweepConfig:
 def parse_config(data: Mapping[str, Any], source: str = "config") -> SweepConfig:
     """Validate a config given as a dict (the TOML layout of the module docstring)."""
     where = f"{source}:"
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where} a sweep config must be a table (a dict), got {data!r}")
     _known(data, TOP_KEYS, where)
     name = data.get("name")
     if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
