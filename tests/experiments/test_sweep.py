@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from archer import ARCHER, run_session
+from archer.cli import main
 from archer.experiments.config import learner_seed, load_config, parse_config, task_seed
 from archer.experiments.registry import make_task, register_learner
 from archer.experiments.store import SweepStore
@@ -112,8 +113,31 @@ def test_serial_two_loky_workers_and_a_dask_cluster_store_identical_numbers(tmp_
         dashboard_address=None,
     ) as cluster:
         sweep(config(chunk_size=5), dask, backend="dask", dask_scheduler=cluster.scheduler_address)
+        toml = tmp_path / "small.toml"
+        toml.write_text(SMALL_TOML)
+        cli_store = tmp_path / "cli.sqlite"
+        argv = ["sweep", str(toml), "--store", str(cli_store), "-q"]
+        with pytest.raises(SystemExit) as done:
+            main([*argv, "--dask-scheduler", cluster.scheduler_address])
+        assert done.value.code == 0
     assert dump(serial) == dump(loky) == dump(dask)
     assert len(dump(serial)[2]) == 36 * 12
+    sweep(load_config(toml), tmp_path / "small-serial.sqlite", backend="sequential")
+    assert dump(cli_store) == dump(tmp_path / "small-serial.sqlite")
+
+
+SMALL_TOML = """
+name = "small"
+root_seed = 3
+seeds = 6
+trials = 10
+chunk_size = 2
+[[learners]]
+name = "power"
+[[tasks]]
+variant = "paper"
+grid = { control_std = [0.0, 0.02] }
+"""
 
 
 def test_rerunning_an_unchanged_config_does_nothing(tmp_path):
