@@ -88,3 +88,12 @@ def test_a_store_of_another_config_exits_1_and_keeps_its_contents(tmp_path, caps
     assert sqlite3.connect(store).execute("SELECT count(*) FROM trials").fetchone() == before
     assert run("report", str(tmp_path / "missing.sqlite")) == 1
     assert "no results store" in capsys.readouterr().err
+
+
+def test_the_sample_config_is_the_one_the_docs_show():
+    from archer.experiments.config import load_config
+
+    assert len(load_config(EXAMPLE).sessions) == 450
+    body = "\n".join(line for line in EXAMPLE.read_text().splitlines() if not line.startswith("#"))
+    docs = (EXAMPLE.parents[1] / "docs" / "sweeps.md").read_text()
+    assert body.strip() in docs
