@@ -274,3 +274,16 @@ def test_bad_toml_and_bad_execution_options(tmp_path):
     with pytest.raises(ValueError, match="not an archer results store"):
         sweep(config(), not_a_store, backend="sequential")
     assert not_a_store.read_text() == "hello"
+
+
+def test_writing_a_stored_session_again_is_refused_and_overwrites_nothing(tmp_path):
+    from archer.experiments.sweep import run_job
+
+    store = tmp_path / "s.sqlite"
+    sweep(config(), store, backend="sequential")
+    before = dump(store)
+    cfg = parse_config(CONFIG)
+    records = run_job(cfg.sessions[:2], 11, 12, None, cfg.config_hash)
+    with SweepStore(store) as db, pytest.raises(ValueError, match="another sweep writing"):
+        db.write(records)
+    assert dump(store) == before

@@ -188,10 +188,16 @@ class SweepStore:
             f"VALUES ({', '.join('?' * len(SESSION_COLUMNS))})"
         )
         trial_sql = f"INSERT INTO trials VALUES ({', '.join('?' * len(TRIAL_COLUMNS))})"
-        with self._transaction() as conn:
-            for record in records:
-                conn.execute(session_sql, [record.session[c] for c in SESSION_COLUMNS])
-                conn.executemany(trial_sql, record.trials)
+        try:
+            with self._transaction() as conn:
+                for record in records:
+                    conn.execute(session_sql, [record.session[c] for c in SESSION_COLUMNS])
+                    conn.executemany(trial_sql, record.trials)
+        except sqlite3.IntegrityError as exc:
+            raise ValueError(
+                f"a session is already in {str(self.path)!r} ({exc}): is another sweep writing "
+                "this store? Nothing was overwritten"
+            ) from exc
 
     def sessions(self) -> list[dict[str, Any]]:
         """Every stored session row, by session index."""
