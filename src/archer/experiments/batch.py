@@ -169,8 +169,11 @@ def run_archer_batch(
             top_feedback = batch.feedback[rows[:, None], best]
             theta = archer_step(top_thetas, top_feedback, batch.target, cfg.ridge, cfg.rcond)
             if cfg.tie_break:
-                gaps = np.linalg.norm(batch.thetas[rows, :n] - theta[:, None, :], axis=-1)
-                fired = np.flatnonzero(gaps.min(axis=1) <= cfg.tie_tolerance)
+                past = batch.thetas[:, :n] if rows.size == k else batch.thetas[rows, :n]
+                diff = past - theta[:, None, :]
+                # min ‖θ_i − θ_new‖ as the learner's norm: √ of the smallest Σ diff² (√ is monotone)
+                gap = np.sqrt(np.add.reduce(diff * diff, axis=-1).min(axis=1))
+                fired = np.flatnonzero(gap <= cfg.tie_tolerance)
                 if fired.size:
                     batch.fired[rows[fired], n] = True
                     noise = np.stack([batch.rngs[i].standard_normal(d) for i in rows[fired]])
