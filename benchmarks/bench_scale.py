@@ -170,9 +170,9 @@ def parallel_control(n: int) -> list[tuple[str, str, float, str, str]]:
     times = {}
     rows = []
     for workers in (1, 2):
-        start = time.perf_counter()
-        Parallel(n_jobs=workers)(delayed(_burn)(n) for _ in range(8))
-        times[workers] = time.perf_counter() - start
+        times[workers] = best_time(
+            lambda w=workers: Parallel(n_jobs=w)(delayed(_burn)(n) for _ in range(8)), 2
+        )
         rows.append(
             (
                 f"control: busy loop, loky, {workers} worker{'s' * (workers > 1)}",
@@ -201,10 +201,13 @@ def sweep_speedup(n_seeds: int) -> list[tuple[str, str, float, str, str]]:
     times = {}
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
-            store = Path(tmp) / f"w{workers}.sqlite"
-            start = time.perf_counter()
-            sweep(config, store, n_jobs=workers, backend="loky")
-            times[workers] = time.perf_counter() - start
+            runs = []
+            for attempt in range(2):  # best of two: the machine may be shared
+                store = Path(tmp) / f"w{workers}-{attempt}.sqlite"
+                start = time.perf_counter()
+                sweep(config, store, n_jobs=workers, backend="loky")
+                runs.append(time.perf_counter() - start)
+            times[workers] = min(runs)
             rows.append(
                 (
                     f"sweep, loky, {workers} worker{'s' * (workers > 1)} (drag, 4 cells)",
