@@ -165,3 +165,12 @@ def test_power_batch_refuses_a_return_that_underflows_like_the_learner():
         run_session(far[0], PoWER(theta0, seed=0), 3)
     with pytest.raises(ValueError, match="finite positive"):
         run_power_batch(far, theta0, seeds(2), 3)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), trials=st.integers(1, 80), d=st.integers(1, 6))
+def test_one_call_for_all_normals_draws_what_one_call_per_trial_draws(seed, trials, d):
+    """The batch runners rely on it: a session's normals are drawn in one call."""
+    whole = np.random.default_rng(seed).standard_normal((trials, d))
+    rng = np.random.default_rng(seed)
+    np.testing.assert_array_equal(whole, np.stack([rng.standard_normal(d) for _ in range(trials)]))

@@ -3,11 +3,12 @@
 :func:`run_archer_batch` and :func:`run_power_batch` give, session for session, the same numbers
 bit for bit as :func:`~archer.experiments.session.run_session` with :class:`~archer.ARCHER` or
 :class:`~archer.PoWER` and the same seeds (tests/experiments/test_batch.py checks it with
-``assert_array_equal``): each session keeps its own ``Generator`` and draws exactly what the
-single learner draws, the regression is the pure :func:`~archer.learners.archer_step` over a
-leading batch axis, and every distance is computed with the same floating-point operations as
-the learner (a dot product, :func:`_norms`). So a sweep may split its sessions into batches of
-any size without changing a stored number.
+``assert_array_equal``): each session's own ``Generator`` supplies the same N(0, I) vectors in
+the same order as the single learner draws (taken in one call per session, which a Generator
+fills with the same numbers as many calls), the regression is the pure
+:func:`~archer.learners.archer_step` over a leading batch axis, and every distance is computed
+with the same floating-point operations as the learner (a dot product, :func:`_norms`). So a
+sweep may split its sessions into batches of any size without changing a stored number.
 
 Each session has its own task (its own noise streams); :func:`~archer.tasks.noise.evaluate_each`
 evaluates all of them with one call of the underlying task where they share it.
@@ -71,8 +72,11 @@ class _Batch:
         self.tasks, self.trials, self.stop_within = list(tasks), trials, stop_within
         self.theta0 = vector(theta0, "theta0")
         self.target = None if target is None else vector(target, "target")
-        self.rngs = [as_rng(seed) for seed in seeds]
         k, d = len(seeds), self.theta0.size
+        # A learner draws at most one N(0, I) vector per trial, in order: draw each session's
+        # whole supply at once (a Generator gives the same numbers in one call as in many).
+        self.normals = np.stack([as_rng(seed).standard_normal((trials, d)) for seed in seeds])
+        self.used = np.zeros(k, dtype=int)
         self.thetas = np.zeros((k, trials, d))
         self.feedback: Array = np.zeros((k, trials, 0))
         self.dist = np.zeros((k, trials))  # the learner's own distance per trial
@@ -81,6 +85,12 @@ class _Batch:
         self.shared = all(task is tasks[0] for task in tasks)
         self.count = np.zeros(k, dtype=int)
         self.active = np.arange(k)
+
+    def normal(self, rows: NDArray[np.intp]) -> Array:
+        """The next N(0, I) vector of each session in ``rows``, as its learner would draw it."""
+        out = self.normals[rows, self.used[rows]]
+        self.used[rows] += 1
+        return out
 
     def tell(self, n: int, rows: NDArray[np.intp], theta: Array) -> Array:
         """Evaluate trial ``n`` of the sessions ``rows``; return the learner's distances."""
@@ -148,7 +158,7 @@ def run_archer_batch(
     """
     cfg = ARCHERConfig(**options)
     batch = _Batch(tasks, theta0, seeds, trials, target, stop_within)
-    k, d = len(batch.rngs), batch.theta0.size
+    k = len(seeds)
     width = cfg.n_best
     order = np.zeros((k, width), dtype=int)
     keys = np.full((k, width), np.inf)
@@ -160,8 +170,7 @@ def run_archer_batch(
             if n == 0 and cfg.clean_first_trial:
                 theta = np.tile(batch.theta0, (rows.size, 1))
             else:
-                noise = np.stack([batch.rngs[i].standard_normal(d) for i in rows])
-                theta = batch.theta0 + cfg.warmup_std * noise
+                theta = batch.theta0 + cfg.warmup_std * batch.normal(rows)
         else:
             assert batch.target is not None
             best = order[rows, : min(n, width)]
@@ -176,8 +185,8 @@ def run_archer_batch(
                 fired = np.flatnonzero(gap <= cfg.tie_tolerance)
                 if fired.size:
                     batch.fired[rows[fired], n] = True
-                    noise = np.stack([batch.rngs[i].standard_normal(d) for i in rows[fired]])
                     radius = batch.dist[rows[fired], best[fired, 0]]
+                    noise = batch.normal(rows[fired])
                     theta[fired] = top_thetas[fired, 0] + radius[:, None] * noise
         dist = batch.tell(n, rows, theta)
         sub_order, sub_keys = order[rows], keys[rows]
@@ -204,7 +213,7 @@ def run_power_batch(
     """
     cfg = PoWERConfig(**options)
     batch = _Batch(tasks, theta0, seeds, trials, target, stop_within)
-    k, d = len(batch.rngs), batch.theta0.size
+    k, d = len(seeds), batch.theta0.size
     mean = np.tile(batch.theta0, (k, 1))
     std = np.full((k, d), cfg.exploration_std)
     returns = np.zeros((k, trials))
@@ -214,8 +223,7 @@ def run_power_batch(
         rows = batch.active
         if rows.size == 0:
             break
-        noise = np.stack([batch.rngs[i].standard_normal(d) for i in rows])
-        theta = mean[rows] + std[rows] * noise
+        theta = mean[rows] + std[rows] * batch.normal(rows)
         dist = batch.tell(n, rows, theta)
         value = np.exp(-dist)
         if not np.all(value > 0):  # as PoWER._observe: the returns must stay positive
