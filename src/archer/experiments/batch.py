@@ -117,22 +117,23 @@ class _Batch:
 
     def results(self, name: str) -> list[SessionResult]:
         assert self.target is not None
+        distances = np.linalg.norm(self.feedback - self.target, axis=-1)  # as run_session's
+        events = ((), ("tie_breaks",))
         out = []
-        for i, n in enumerate(self.count):
+        for i, n in enumerate(self.count.tolist()):
             fired = self.fired[i, :n]
             ties = int(fired.sum())
-            fb = self.feedback[i, :n]
             stopped = self.stop_within is not None and self.dist[i, n - 1] < self.stop_within
             out.append(
                 SessionResult(
                     learner=name,
                     thetas=self.thetas[i, :n].copy(),
-                    feedback=fb.copy(),
-                    distances=np.linalg.norm(fb - self.target, axis=1),
+                    feedback=self.feedback[i, :n].copy(),
+                    distances=distances[i, :n].copy(),
                     reached=self.reached[i, :n].copy(),
                     target=self.target.copy(),
                     counters={"tie_breaks": ties} if ties else {},
-                    events=tuple(("tie_breaks",) if f else () for f in fired),
+                    events=tuple(map(events.__getitem__, fired.tolist())),
                     stop_reason="within" if stopped else "budget",
                 )
             )
