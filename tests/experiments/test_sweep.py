@@ -244,7 +244,11 @@ def test_a_registered_learner_without_batch_runner_runs_one_session_at_a_time(tm
         ({"learners": [{"name": "archer", "options": {"n_best": 1}}]}, "n_best"),
         ({"learners": [{"name": "power", "options": {"speed": 1}}]}, "speed"),
         ({"tasks": [{"variant": "drag", "options": {"drag": -1.0}}]}, "drag"),
-        ({"tasks": [{"variant": "paper", "grid": {"observation_std": [-0.1]}}]}, "std"),
+        ({"tasks": [{"variant": "paper", "grid": {"observation_std": [-0.1]}}]}, "observation_std"),
+        (
+            {"tasks": [{"variant": "paper", "options": {"gain_std": "big"}}]},
+            "gain_std must be a number",
+        ),
         ({"trials": 0}, "trials"),
         ({"root_seed": -1}, "root_seed"),
         ({"stop_within": "close"}, "stop_within"),

@@ -143,6 +143,8 @@ def test_bad_noise_levels_and_tasks_are_rejected(cls):
         cls(object(), 0.1)
     with pytest.raises(TypeError, match="seed"):
         cls(ArcheryTask(), 0.1, seed="abc")
+    with pytest.raises(TypeError, match="std must be a number"):
+        cls(ArcheryTask(), "0.1")
 
 
 def test_evaluate_each_gives_what_each_task_gives_row_by_row():

@@ -29,7 +29,7 @@ from archer.learners.power import PoWER
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.base import Task
 from archer.tasks.drag import DragArcheryTask
-from archer.tasks.noise import BowVariability, ControlNoise, ObservationNoise
+from archer.tasks.noise import BowVariability, ControlNoise, ObservationNoise, noise_level
 
 LearnerFactory = Callable[..., Learner]
 """``factory(theta0, seed, **options) -> Learner``."""
@@ -67,6 +67,12 @@ def with_noise(
     observed with noise. Each wrapper gets its own child of ``seed`` (children 0, 1, 2 of a
     ``SeedSequence`` in that order), so adding one kind of noise leaves the others' draws alone.
     """
+    for name, value in (
+        ("observation_std", observation_std),
+        ("control_std", control_std),
+        ("gain_std", gain_std),
+    ):
+        noise_level(value, name)
     children = _children(seed)
     if gain_std:
         task = BowVariability(task, gain_std, seed=children[0])

@@ -29,6 +29,14 @@ from archer._validation import Array, SeedLike, as_rng, finite_array, positive
 from archer.tasks.base import Outcome, Task
 
 
+def noise_level(value: Any, name: str) -> float:
+    """A noise level: a finite number ≥ 0, else ``TypeError`` / ``ValueError`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    positive(float(value), name, allow_zero=True)
+    return float(value)
+
+
 def noiseless_outcome(task: Task, theta: ArrayLike) -> Outcome:
     """The noise-free outcome of ``theta``: ``task.noiseless`` if it has one, else ``evaluate``."""
     method = getattr(task, "noiseless", None)
@@ -99,9 +107,8 @@ class ObservationNoise(NoiseWrapper):
     """
 
     def __init__(self, task: Task, std: float, seed: SeedLike = None) -> None:
-        positive(std, "std", allow_zero=True)
+        self.std = noise_level(std, "std")
         super().__init__(task, seed)
-        self.std = float(std)
 
     def observe(self, out: Outcome) -> Outcome:
         """The noisy observation of a true outcome (one or a batch), drawing from the stream."""
@@ -126,9 +133,8 @@ class ControlNoise(NoiseWrapper):
     """
 
     def __init__(self, task: Task, std: float, seed: SeedLike = None) -> None:
-        positive(std, "std", allow_zero=True)
+        self.std = noise_level(std, "std")
         super().__init__(task, seed)
-        self.std = float(std)
 
     def perturb(self, theta: ArrayLike) -> Array:
         """The executed θ for the commanded θ (one or a batch), drawing from the stream."""
@@ -153,9 +159,8 @@ class BowVariability(NoiseWrapper):
     """
 
     def __init__(self, task: Task, gain_std: float, seed: SeedLike = None) -> None:
-        positive(gain_std, "gain_std", allow_zero=True)
+        self.gain_std = noise_level(gain_std, "gain_std")
         super().__init__(task, seed)
-        self.gain_std = float(gain_std)
 
     def perturb(self, theta: ArrayLike) -> Array:
         """The executed θ for the commanded θ (one or a batch), drawing one gain per row."""
