@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from archer import ARCHER, run_session
+from archer.cli import main
 from archer.experiments.config import learner_seed, load_config, parse_config, task_seed
 from archer.experiments.registry import make_task, register_learner
 from archer.experiments.store import SweepStore
@@ -112,8 +113,31 @@ def test_serial_two_loky_workers_and_a_dask_cluster_store_identical_numbers(tmp_
         dashboard_address=None,
     ) as cluster:
         sweep(config(chunk_size=5), dask, backend="dask", dask_scheduler=cluster.scheduler_address)
+        toml = tmp_path / "small.toml"
+        toml.write_text(SMALL_TOML)
+        cli_store = tmp_path / "cli.sqlite"
+        argv = ["sweep", str(toml), "--store", str(cli_store), "-q"]
+        with pytest.raises(SystemExit) as done:
+            main([*argv, "--dask-scheduler", cluster.scheduler_address])
+        assert done.value.code == 0
     assert dump(serial) == dump(loky) == dump(dask)
     assert len(dump(serial)[2]) == 36 * 12
+    sweep(load_config(toml), tmp_path / "small-serial.sqlite", backend="sequential")
+    assert dump(cli_store) == dump(tmp_path / "small-serial.sqlite")
+
+
+SMALL_TOML = """
+name = "small"
+root_seed = 3
+seeds = 6
+trials = 10
+chunk_size = 2
+[[learners]]
+name = "power"
+[[tasks]]
+variant = "paper"
+grid = { control_std = [0.0, 0.02] }
+"""
 
 
 def test_rerunning_an_unchanged_config_does_nothing(tmp_path):
@@ -220,7 +244,11 @@ def test_a_registered_learner_without_batch_runner_runs_one_session_at_a_time(tm
         ({"learners": [{"name": "archer", "options": {"n_best": 1}}]}, "n_best"),
         ({"learners": [{"name": "power", "options": {"speed": 1}}]}, "speed"),
         ({"tasks": [{"variant": "drag", "options": {"drag": -1.0}}]}, "drag"),
-        ({"tasks": [{"variant": "paper", "grid": {"observation_std": [-0.1]}}]}, "std"),
+        ({"tasks": [{"variant": "paper", "grid": {"observation_std": [-0.1]}}]}, "observation_std"),
+        (
+            {"tasks": [{"variant": "paper", "options": {"gain_std": "big"}}]},
+            "gain_std must be a number",
+        ),
         ({"trials": 0}, "trials"),
         ({"root_seed": -1}, "root_seed"),
         ({"stop_within": "close"}, "stop_within"),
@@ -250,3 +278,16 @@ def test_bad_toml_and_bad_execution_options(tmp_path):
     with pytest.raises(ValueError, match="not an archer results store"):
         sweep(config(), not_a_store, backend="sequential")
     assert not_a_store.read_text() == "hello"
+
+
+def test_writing_a_stored_session_again_is_refused_and_overwrites_nothing(tmp_path):
+    from archer.experiments.sweep import run_job
+
+    store = tmp_path / "s.sqlite"
+    sweep(config(), store, backend="sequential")
+    before = dump(store)
+    cfg = parse_config(CONFIG)
+    records = run_job(cfg.sessions[:2], 11, 12, None, cfg.config_hash)
+    with SweepStore(store) as db, pytest.raises(ValueError, match="another sweep writing"):
+        db.write(records)
+    assert dump(store) == before
