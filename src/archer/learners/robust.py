@@ -1,0 +1,311 @@
+"""Robust ARCHER: the paper's vector regression with the safeguards its failure modes call for.
+
+The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference. This variant
+keeps its idea, a local linear map from θ to the feedback vector, solved for the target, and adds
+one fix for each failure measured on the archery task (``docs/benchmark.md``):
+
+1. **Warm-up probes are well spread.** Trial 1 is θ₀ itself, trials 2..m+1 are θ₀ plus mutually
+   orthogonal probes of length ``probe_scale`` in a random orientation (a corner of a regular
+   simplex). Random warm-up noise sometimes yields nearly collinear points whose regression
+   extrapolates wildly (the published rule shot at > 2,000 m/s).
+2. **A local, noise-aware fit.** An affine model r ≈ a + J (θ − θ_c) around the centre θ_c is
+   fitted by weighted least squares to *all* trials, the weights falling off with the distance
+   from θ_c in units of the fit radius; a small ridge keeps J defined in directions no trial has
+   explored. With exact feedback and few points this is ARCHER's interpolation; with noise it
+   averages many shots instead of trusting the three closest.
+3. **Geometry check.** If the fitted map is ill-conditioned in the explored directions
+   (σ_min / σ_max of J below ``min_conditioning``), the next trial is a probe along the
+   worst-determined direction instead of a wild extrapolation.
+4. **A trust region.** The step to the model's solution is limited to radius Δ. After each step
+   Δ grows when the model predicted the outcome well and shrinks when it did not
+   (ratio of prediction error to predicted improvement, as in trust-region methods).
+5. **A recommendation that is not the luckiest shot.** The centre θ_c moves to a new trial only
+   if the model, refitted with that trial, says it is closer to the target than the old centre;
+   :attr:`recommendation` returns it.
+
+Every safeguard that fires is counted in ``counters``: ``geometry_probes``, ``step_clipped``,
+``trust_grow``, ``trust_shrink``, ``centre_kept``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from archer._validation import Array, at_least, positive
+from archer.learners.base import Learner
+
+_UNEXPLORED_RIDGE = 1e-10  # keeps J zero along directions no trial has explored yet
+
+
+def simplex_probes(dim: int, count: int, scale: float, rng: np.random.Generator) -> Array:
+    """The ``count`` vertices of a randomly oriented regular simplex of radius ``scale`` around 0.
+
+    The best-spread design for an affine fit from ``count`` points: all pairwise distances equal,
+    and the centre (θ₀) is the centroid, so a model fitted through them is second-order accurate
+    there (a central difference), unlike one fitted through θ₀ and probes on one side.
+
+    Args:
+        dim: size of θ; ``count`` may be at most ``dim + 1``.
+        count: number of vertices, at least 2.
+        scale: distance of each vertex from the centre.
+        rng: source of the random orientation (QR of a Gaussian matrix, sign-fixed: Haar measure).
+
+    Returns:
+        An array of shape ``(count, dim)`` whose rows sum to zero.
+    """
+    if not 2 <= count <= dim + 1:
+        raise ValueError(f"a simplex in {dim} dimensions has 2 to {dim + 1} vertices, not {count}")
+    k = count - 1  # the simplex spans k dimensions
+    vertices = np.eye(count) - 1.0 / count  # centred, in the hyperplane Σx = 0 of R^count
+    basis, _ = np.linalg.qr(vertices[:, :k])  # orthonormal basis of that hyperplane
+    local = vertices @ basis  # (count, k) coordinates
+    local *= scale / np.linalg.norm(local[0])
+    q, r = np.linalg.qr(rng.standard_normal((dim, dim)))
+    frame = (q * np.sign(np.diag(r)))[:, :k]  # a random orthonormal k-frame in R^dim
+    out: Array = local @ frame.T
+    return out
+
+
+def fit_affine(
+    thetas: Array,
+    feedback: Array,
+    centre: Array,
+    weights: Array,
+    ridge: float,
+    prior: Array | None = None,
+) -> tuple[Array, Array]:
+    """Weighted ridge least squares for r ≈ a + J (θ − θ_c).
+
+    Minimises Σ_i w_i ‖r_i − a − J (θ_i − θ_c)‖² + ridge · ‖J − J₀‖²_F, J₀ the ``prior``
+    (zero by default; the intercept a is not penalised). With as many points as unknowns and
+    ridge → 0 it interpolates, like ARCHER's secant step [CE Eq. 5]; with fewer it gives the
+    least-norm J.
+
+    Args:
+        thetas: trials, shape ``(n, d)``.
+        feedback: their outcomes, shape ``(n, m)``.
+        centre: θ_c, shape ``(d,)``.
+        weights: w_i ≥ 0, shape ``(n,)``.
+        ridge: λ ≥ 0, in feedback² per θ² units.
+        prior: J₀, shape ``(m, d)``, the map the ridge pulls towards; ``None`` for zero.
+
+    Returns:
+        ``(a, J)`` of shapes ``(m,)`` and ``(m, d)``.
+    """
+    n, d = thetas.shape
+    design = np.hstack([np.ones((n, 1)), thetas - centre])  # (n, 1 + d)
+    sw = np.sqrt(weights)[:, None]
+    lhs = np.vstack([sw * design, np.hstack([np.zeros((d, 1)), np.sqrt(ridge) * np.eye(d)])])
+    pull = np.zeros((d, feedback.shape[1])) if prior is None else np.sqrt(ridge) * prior.T
+    rhs = np.vstack([sw * feedback, pull])
+    coef, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
+    return coef[0], coef[1:].T
+
+
+def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: float) -> Array:
+    """The least-norm Gauss–Newton step to the model's solution, cut to length ``radius``.
+
+    δ = J⁺ (r_T − a) is the smallest change of θ whose predicted outcome is the target (the
+    affine form of ARCHER's Eq. 6, paper-spec §3.2); if ‖δ‖ > radius it is scaled back.
+    """
+    step = np.linalg.pinv(jacobian) @ (target - intercept)
+    length = float(np.linalg.norm(step))
+    return step if length <= radius else step * (radius / length)
+
+
+@dataclass(frozen=True)
+class RobustARCHERConfig:
+    """Robust ARCHER's hyper-parameters ([ours], chosen from the runs in ``docs/benchmark.md``).
+
+    Attributes:
+        probe_scale: radius of the warm-up simplex around θ₀, θ units (m/s); the common
+            exploration scale s₀ = 0.5 of the benchmark (``archer.benchmark.peers``).
+        trust_radius: initial trust radius Δ₀, θ units.
+        trust_bounds: (Δ_min, Δ_max); Δ_max caps every step, so no shot is ever absurd, and
+            Δ_min keeps noise from freezing the learner.
+        grow_below: grow Δ (×2) when the prediction error is below this fraction of the
+            predicted improvement (the trust-region ratio test of Conn, Gould & Toint).
+        shrink_above: shrink Δ (×½) when it is above this fraction.
+        support: K, the fit's bandwidth is the distance from θ_c to its K-th nearest trial;
+            10 averages observation noise, and costs nothing without noise (the nearest trials
+            dominate once the learner converges).
+        ridge: λ of the fit, pulling J towards its previous estimate (feedback² per θ²);
+            it keeps J stable when converged shots cluster within the noise. The first fit
+            has no previous estimate and uses a negligible λ = 1e-10 towards zero instead.
+        min_conditioning: σ_min / σ_max of J under which the model counts as ill-posed.
+    """
+
+    probe_scale: float = 0.5
+    trust_radius: float = 1.0
+    trust_bounds: tuple[float, float] = (0.05, 4.0)
+    grow_below: float = 0.25
+    shrink_above: float = 0.75
+    support: int = 10
+    ridge: float = 1e-2
+    min_conditioning: float = 0.33
+
+    def __post_init__(self) -> None:
+        positive(self.probe_scale, "probe_scale")
+        positive(self.trust_radius, "trust_radius")
+        low, high = self.trust_bounds
+        positive(low, "trust_bounds[0]")
+        if not low <= self.trust_radius <= high:
+            raise ValueError(
+                f"trust_bounds must be (low, high) with low <= trust_radius <= high, "
+                f"got {self.trust_bounds} and trust_radius={self.trust_radius}"
+            )
+        if not 0 < self.grow_below < self.shrink_above:
+            raise ValueError(
+                f"need 0 < grow_below < shrink_above, got {self.grow_below}, {self.shrink_above}"
+            )
+        at_least(self.support, 2, "support")
+        positive(self.ridge, "ridge", allow_zero=True)
+        positive(self.min_conditioning, "min_conditioning")
+
+
+class RobustARCHER(Learner):
+    """ARCHER with a simplex warm-up, a noise-aware local fit, a geometry check and a trust region.
+
+    Same contract and feedback as :class:`~archer.learners.archer.ARCHER`.
+
+    Example:
+        >>> learner = RobustARCHER(theta0=[4.0, 0.3, 2.2], seed=0)
+        >>> theta = learner.ask(); learner.tell(theta, [0.1, -0.2])
+    """
+
+    Config: ClassVar[type] = RobustARCHERConfig
+    name: ClassVar[str] = "robust_archer"
+    config: RobustARCHERConfig
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.radius = self.config.trust_radius
+        self.centre = 0  # index of the trial the model is centred on
+        self._probes: Array | None = None
+        self._jacobian: Array | None = None  # the last fitted J, the ridge's prior
+        self._prediction: list[float] | None = None  # [predicted outcome..., improvement]
+
+    @property
+    def recommendation(self) -> Array:
+        """The θ the learner currently believes best (the model's centre), or θ₀."""
+        return self._thetas[self.centre].copy() if self._thetas else self.theta0.copy()
+
+    # ------------------------------------------------------------------ ask
+    def _propose(self) -> Array:
+        n = self.n_told
+        warmup = self._warmup_size()
+        if n < warmup:  # 1. a regular simplex around θ₀
+            if self._probes is None:
+                self._probes = simplex_probes(
+                    self.theta0.size, warmup, self.config.probe_scale, self.rng
+                )
+            return self.theta0 + self._probes[n]
+        assert self.target is not None
+        a, jac = self._fit()  # 2. the local, noise-aware fit
+        self._jacobian = jac
+        theta_c = self._thetas[self.centre]
+        probe = self._ill_posed_direction(jac)  # 3. geometry check
+        if probe is not None:
+            self._count("geometry_probes")
+            self._prediction = None
+            return theta_c + self.config.probe_scale * probe
+        step = trust_region_step(a, jac, self.target, self.radius)  # 4. trust region
+        if np.linalg.norm(step) >= self.radius * (1 - 1e-12):
+            self._count("step_clipped")
+        predicted = a + jac @ step
+        improvement = float(
+            np.linalg.norm(a - self.target) - np.linalg.norm(predicted - self.target)
+        )
+        self._prediction = [*predicted.tolist(), improvement]
+        return theta_c + step
+
+    def _warmup_size(self) -> int:
+        """m + 1 simplex vertices (3 for the 2-D archery feedback), at most d + 1."""
+        m = 2 if self.target is None else self.target.size
+        return min(m, self.theta0.size) + 1
+
+    def _fit(self, centre: int | None = None) -> tuple[Array, Array]:
+        """Fit r ≈ a + J (θ − θ_c) around trial ``centre`` (default the current centre)."""
+        thetas = np.array(self._thetas)
+        theta_c = thetas[self.centre if centre is None else centre]
+        gaps = np.linalg.norm(thetas - theta_c, axis=1)
+        k = min(self.config.support, len(gaps))
+        bandwidth = max(float(np.partition(gaps, k - 1)[k - 1]), 1e-12)
+        weights = np.exp(-0.5 * (gaps / bandwidth) ** 8)  # ≈1 for the K nearest, then falls fast
+        ridge = self.config.ridge if self._jacobian is not None else _UNEXPLORED_RIDGE
+        return fit_affine(thetas, np.array(self._feedback), theta_c, weights, ridge, self._jacobian)
+
+    def _ill_posed_direction(self, jac: Array) -> Array | None:
+        """An unexplored unit θ-direction to probe if the fitted map is ill-posed, else ``None``.
+
+        Ill-posed: σ_min / σ_max of J is below ``min_conditioning``. Few trials span only a
+        plane of θ (paper-spec §3.2), and a plane that nearly contains the direction the
+        feedback is blind to gives exactly this; the cure is a probe along the direction the
+        trials have explored least. Once every direction is explored, no more probes.
+        """
+        sv = np.linalg.svd(jac, compute_uv=False)
+        if sv[0] <= 0 or sv[-1] / sv[0] >= self.config.min_conditioning:
+            return None
+        spread = np.array(self._thetas) - self._thetas[self.centre]
+        direction: Array = np.linalg.svd(spread)[2][-1]  # the least-explored direction
+        if np.max(np.abs(spread @ direction)) >= 0.5 * self.config.probe_scale:
+            return None
+        return direction
+
+    # ------------------------------------------------------------------ tell
+    def _observe(self, theta: Array, feedback: Array) -> None:
+        if self.n_told <= self._warmup_size():
+            self.centre = int(np.argmin(self._distances))
+            return
+        if self._prediction is not None:
+            self._update_radius(feedback)
+        self._update_centre()
+
+    def _update_radius(self, feedback: Array) -> None:
+        """Grow Δ after a good prediction, shrink it after a bad one (trust-region ratio test)."""
+        assert self._prediction is not None
+        *predicted, improvement = self._prediction
+        self._prediction = None
+        error = float(np.linalg.norm(feedback - np.array(predicted)))
+        low, high = self.config.trust_bounds
+        if improvement > 0 and error <= self.config.grow_below * improvement:
+            self.radius = min(2 * self.radius, high)
+            self._count("trust_grow")
+        elif improvement <= 0 or error >= self.config.shrink_above * improvement:
+            self.radius = max(self.radius / 2, low)
+            self._count("trust_shrink")
+
+    def _update_centre(self) -> None:
+        """5. Move the centre to the newest trial only if the refitted model says it is closer.
+
+        The comparison uses each model's intercept (the fitted outcome at its centre), which
+        averages the neighbouring shots, so one lucky noisy shot does not capture the centre.
+        """
+        assert self.target is not None
+        newest = self.n_told - 1
+        a_new, _ = self._fit(centre=newest)
+        a_old, _ = self._fit()
+        if np.linalg.norm(a_new - self.target) < np.linalg.norm(a_old - self.target):
+            self.centre = newest
+        else:
+            self._count("centre_kept")
+
+    # ------------------------------------------------------------------ state
+    def _extra_state(self) -> dict[str, Any]:
+        return {
+            "radius": self.radius,
+            "centre": self.centre,
+            "probes": None if self._probes is None else self._probes.tolist(),
+            "jacobian": None if self._jacobian is None else self._jacobian.tolist(),
+            "prediction": self._prediction,
+        }
+
+    def _load_extra_state(self, extra: dict[str, Any]) -> None:
+        self.radius = float(extra["radius"])
+        self.centre = int(extra["centre"])
+        self._probes = None if extra["probes"] is None else np.array(extra["probes"], dtype=float)
+        self._jacobian = None if extra["jacobian"] is None else np.array(extra["jacobian"])
+        self._prediction = extra["prediction"]
