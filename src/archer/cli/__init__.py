@@ -40,6 +40,9 @@ def _root(
 from archer.cli import reproduce as _reproduce  # noqa: E402
 
 _reproduce.register(app)
+from archer.cli import benchmark as _benchmark  # noqa: E402
+
+_benchmark.register(app)
 
 
 def main(args: list[str] | None = None) -> None:

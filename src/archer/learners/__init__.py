@@ -2,18 +2,34 @@
 
 from archer.learners.archer import ARCHER, ARCHERConfig, archer_step
 from archer.learners.base import Best, History, Learner, exp_distance_reward
+from archer.learners.cma_es import CMAES, CMAESConfig
+from archer.learners.dfols import DFOLS, DFOLSConfig
+from archer.learners.pibb import PIBB, PIBBConfig, pibb_weights
 from archer.learners.power import PoWER, PoWERConfig, kober_variance, power_update
+from archer.learners.random_search import RandomSearch, RandomSearchConfig
+from archer.learners.robust import RobustARCHER, RobustARCHERConfig
 
 __all__ = [
     "ARCHER",
+    "CMAES",
+    "DFOLS",
+    "PIBB",
     "ARCHERConfig",
     "Best",
+    "CMAESConfig",
+    "DFOLSConfig",
     "History",
     "Learner",
+    "PIBBConfig",
     "PoWER",
     "PoWERConfig",
+    "RandomSearch",
+    "RandomSearchConfig",
+    "RobustARCHER",
+    "RobustARCHERConfig",
     "archer_step",
     "exp_distance_reward",
     "kober_variance",
+    "pibb_weights",
     "power_update",
 ]

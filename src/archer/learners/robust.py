@@ -40,6 +40,17 @@ from archer.learners.base import Learner
 _UNEXPLORED_RIDGE = 1e-10  # keeps J zero along directions no trial has explored yet
 
 
+def random_frame(dim: int, rng: np.random.Generator) -> Array:
+    """A random orthonormal basis of R^dim, uniform over rotations (QR of a Gaussian, sign-fixed).
+
+    Returns:
+        An orthogonal matrix of shape ``(dim, dim)``; its columns are the basis.
+    """
+    q, r = np.linalg.qr(rng.standard_normal((dim, dim)))
+    frame: Array = q * np.sign(np.diag(r))
+    return frame
+
+
 def simplex_probes(dim: int, count: int, scale: float, rng: np.random.Generator) -> Array:
     """The ``count`` vertices of a randomly oriented regular simplex of radius ``scale`` around 0.
 
@@ -51,7 +62,7 @@ def simplex_probes(dim: int, count: int, scale: float, rng: np.random.Generator)
         dim: size of θ; ``count`` may be at most ``dim + 1``.
         count: number of vertices, at least 2.
         scale: distance of each vertex from the centre.
-        rng: source of the random orientation (QR of a Gaussian matrix, sign-fixed: Haar measure).
+        rng: source of the random orientation (:func:`random_frame`).
 
     Returns:
         An array of shape ``(count, dim)`` whose rows sum to zero.
@@ -63,8 +74,7 @@ def simplex_probes(dim: int, count: int, scale: float, rng: np.random.Generator)
     basis, _ = np.linalg.qr(vertices[:, :k])  # orthonormal basis of that hyperplane
     local = vertices @ basis  # (count, k) coordinates
     local *= scale / np.linalg.norm(local[0])
-    q, r = np.linalg.qr(rng.standard_normal((dim, dim)))
-    frame = (q * np.sign(np.diag(r)))[:, :k]  # a random orthonormal k-frame in R^dim
+    frame = random_frame(dim, rng)[:, :k]  # a random orthonormal k-frame in R^dim
     out: Array = local @ frame.T
     return out
 
