@@ -1,27 +1,32 @@
 """Robust ARCHER: the paper's vector regression with the safeguards its failure modes call for.
 
 The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference. This variant
-keeps its idea, a local linear map from θ to the feedback vector, solved for the target, and adds
+keeps its idea, a local linear map from θ to the feedback vector solved for the target, and adds
 one fix for each failure measured on the archery task (``docs/benchmark.md``):
 
-1. **Warm-up probes are well spread.** Trial 1 is θ₀ itself, trials 2..m+1 are θ₀ plus mutually
-   orthogonal probes of length ``probe_scale`` in a random orientation (a corner of a regular
-   simplex). Random warm-up noise sometimes yields nearly collinear points whose regression
-   extrapolates wildly (the published rule shot at > 2,000 m/s).
+1. **Well-spread warm-up.** Trials 1..m+1 are the vertices of a regular simplex of radius
+   ``probe_scale`` centred on θ₀, in a random orientation. Random warm-up noise sometimes gives
+   nearly collinear points whose regression extrapolates wildly (the published rule shot at
+   > 2,000 m/s in 200 sessions), and a centred simplex makes the first model second-order
+   accurate at θ₀.
 2. **A local, noise-aware fit.** An affine model r ≈ a + J (θ − θ_c) around the centre θ_c is
-   fitted by weighted least squares to *all* trials, the weights falling off with the distance
-   from θ_c in units of the fit radius; a small ridge keeps J defined in directions no trial has
-   explored. With exact feedback and few points this is ARCHER's interpolation; with noise it
-   averages many shots instead of trusting the three closest.
-3. **Geometry check.** If the fitted map is ill-conditioned in the explored directions
-   (σ_min / σ_max of J below ``min_conditioning``), the next trial is a probe along the
-   worst-determined direction instead of a wild extrapolation.
-4. **A trust region.** The step to the model's solution is limited to radius Δ. After each step
-   Δ grows when the model predicted the outcome well and shrinks when it did not
-   (ratio of prediction error to predicted improvement, as in trust-region methods).
-5. **A recommendation that is not the luckiest shot.** The centre θ_c moves to a new trial only
-   if the model, refitted with that trial, says it is closer to the target than the old centre;
-   :attr:`recommendation` returns it.
+   fitted to *all* trials by weighted least squares. The weights come from an error model
+   fitted to the residuals, noise σ² plus curvature c²g⁴ at distance g
+   (:func:`error_model_weights`):
+   without noise the nearest trials decide (ARCHER's secant step); with noise many shots are
+   averaged. A ridge pulls J towards its previous estimate, so shots that cluster within the
+   noise cannot turn it into garbage.
+3. **Geometry check.** Three trials span only a plane of θ (paper-spec §3.2). If the fitted map
+   is ill-conditioned (σ_min / σ_max of J below ``min_conditioning``), the plane nearly contains
+   the direction the feedback is blind to; the next trial is then a probe along the direction
+   the trials have explored least, instead of a long step on a bad plane.
+4. **A trust region.** The least-norm step to the model's solution is cut to radius Δ, which is
+   halved when the step achieved less than a quarter of the predicted reduction of the distance
+   and doubled when it achieved more than three quarters on the boundary (the classic ratio
+   test). Δ_max caps every step, so no shot is ever absurd; Δ_min keeps noise from freezing it.
+5. **A recommendation that is not the luckiest shot.** The centre θ_c moves to the newest trial
+   only if the model refitted around it predicts an outcome closer to the target than the model
+   around the old centre; :attr:`RobustARCHER.recommendation` returns it.
 
 Every safeguard that fires is counted in ``counters``: ``geometry_probes``, ``step_clipped``,
 ``trust_grow``, ``trust_shrink``, ``centre_kept``.
@@ -33,6 +38,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import nnls
 
 from archer._validation import Array, at_least, positive
 from archer.learners.base import Learner
@@ -115,6 +122,40 @@ def fit_affine(
     return coef[0], coef[1:].T
 
 
+def error_model_weights(
+    gaps: Array, residuals: Array, support: NDArray[np.bool_], min_points: int
+) -> Array:
+    """Weighted-least-squares weights w_i = 1 / E‖e_i‖² under a noise + curvature error model.
+
+    A trial at distance g from the centre misses the local linear model by noise (variance σ²,
+    the same everywhere) plus curvature (≈ c g², growing away from the centre), so
+    E‖e‖² ≈ σ² + c² g⁴. σ² and c² are fitted to the residuals of the ``support`` trials by
+    non-negative least squares. Without noise (σ = 0) the weights fall as 1/g⁴ and the nearest
+    trials decide, as ARCHER's secant step does; with noise they flatten and many shots are
+    averaged. Distances below the nearest other trial's are raised to it, so the centre does
+    not get an infinite weight. Normalised to mean 1.
+
+    Args:
+        gaps: distance of each trial from the centre, shape ``(n,)``.
+        residuals: each trial's residual from a first fit, shape ``(n, m)``.
+        support: which trials the error model is fitted to, shape ``(n,)``.
+        min_points: fewer support trials than this leave too few residual degrees of freedom;
+            the weights then assume no noise (w ∝ 1/g⁴).
+    """
+    positive_gaps = gaps[gaps > 0]
+    floor = float(positive_gaps.min()) if positive_gaps.size else 1.0
+    g4 = np.maximum(gaps, floor) ** 4
+    n_support = int(support.sum())
+    if n_support >= min_points:
+        design = np.column_stack([np.ones(n_support), g4[support]])
+        (sigma2, c2), _ = nnls(design, np.sum(residuals[support] ** 2, axis=1))
+    else:  # too few residual degrees of freedom to tell noise from curvature
+        sigma2, c2 = 0.0, 1.0
+    variance = sigma2 + max(c2, 1e-12 * (sigma2 + 1.0)) * g4
+    weights: Array = 1.0 / variance
+    return weights * (weights.size / weights.sum())
+
+
 def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: float) -> Array:
     """The least-norm Gauss–Newton step to the model's solution, cut to length ``radius``.
 
@@ -136,9 +177,9 @@ class RobustARCHERConfig:
         trust_radius: initial trust radius Δ₀, θ units.
         trust_bounds: (Δ_min, Δ_max); Δ_max caps every step, so no shot is ever absurd, and
             Δ_min keeps noise from freezing the learner.
-        grow_below: grow Δ (×2) when the prediction error is below this fraction of the
-            predicted improvement (the trust-region ratio test of Conn, Gould & Toint).
-        shrink_above: shrink Δ (×½) when it is above this fraction.
+        shrink_below: halve Δ when the actual reduction of the distance is below this fraction
+            of the predicted one (the trust-region ratio test, Conn, Gould & Toint: 0.25).
+        grow_above: double Δ when it is above this fraction and the step was cut (0.75).
         support: K, the fit's bandwidth is the distance from θ_c to its K-th nearest trial;
             10 averages observation noise, and costs nothing without noise (the nearest trials
             dominate once the learner converges).
@@ -149,10 +190,10 @@ class RobustARCHERConfig:
     """
 
     probe_scale: float = 0.5
-    trust_radius: float = 1.0
+    trust_radius: float = 2.0
     trust_bounds: tuple[float, float] = (0.05, 4.0)
-    grow_below: float = 0.25
-    shrink_above: float = 0.75
+    shrink_below: float = 0.25
+    grow_above: float = 0.75
     support: int = 10
     ridge: float = 1e-2
     min_conditioning: float = 0.33
@@ -167,9 +208,9 @@ class RobustARCHERConfig:
                 f"trust_bounds must be (low, high) with low <= trust_radius <= high, "
                 f"got {self.trust_bounds} and trust_radius={self.trust_radius}"
             )
-        if not 0 < self.grow_below < self.shrink_above:
+        if not 0 < self.shrink_below < self.grow_above:
             raise ValueError(
-                f"need 0 < grow_below < shrink_above, got {self.grow_below}, {self.shrink_above}"
+                f"need 0 < shrink_below < grow_above, got {self.shrink_below}, {self.grow_above}"
             )
         at_least(self.support, 2, "support")
         positive(self.ridge, "ridge", allow_zero=True)
@@ -196,7 +237,7 @@ class RobustARCHER(Learner):
         self.centre = 0  # index of the trial the model is centred on
         self._probes: Array | None = None
         self._jacobian: Array | None = None  # the last fitted J, the ridge's prior
-        self._prediction: list[float] | None = None  # [predicted outcome..., improvement]
+        self._prediction: list[float] | None = None  # [‖a − r_T‖, ‖predicted − r_T‖, clipped]
 
     @property
     def recommendation(self) -> Array:
@@ -223,13 +264,15 @@ class RobustARCHER(Learner):
             self._prediction = None
             return theta_c + self.config.probe_scale * probe
         step = trust_region_step(a, jac, self.target, self.radius)  # 4. trust region
-        if np.linalg.norm(step) >= self.radius * (1 - 1e-12):
+        clipped = bool(np.linalg.norm(step) >= self.radius * (1 - 1e-12))
+        if clipped:
             self._count("step_clipped")
         predicted = a + jac @ step
-        improvement = float(
-            np.linalg.norm(a - self.target) - np.linalg.norm(predicted - self.target)
-        )
-        self._prediction = [*predicted.tolist(), improvement]
+        self._prediction = [
+            float(np.linalg.norm(a - self.target)),
+            float(np.linalg.norm(predicted - self.target)),
+            float(clipped),
+        ]
         return theta_c + step
 
     def _warmup_size(self) -> int:
@@ -238,15 +281,22 @@ class RobustARCHER(Learner):
         return min(m, self.theta0.size) + 1
 
     def _fit(self, centre: int | None = None) -> tuple[Array, Array]:
-        """Fit r ≈ a + J (θ − θ_c) around trial ``centre`` (default the current centre)."""
-        thetas = np.array(self._thetas)
+        """Fit r ≈ a + J (θ − θ_c) around trial ``centre`` (default the current centre).
+
+        Two passes: the K nearest trials with equal weights, then all trials weighted by
+        :func:`error_model_weights` from that fit's residuals.
+        """
+        thetas, feedback = np.array(self._thetas), np.array(self._feedback)
         theta_c = thetas[self.centre if centre is None else centre]
         gaps = np.linalg.norm(thetas - theta_c, axis=1)
-        k = min(self.config.support, len(gaps))
-        bandwidth = max(float(np.partition(gaps, k - 1)[k - 1]), 1e-12)
-        weights = np.exp(-0.5 * (gaps / bandwidth) ** 8)  # ≈1 for the K nearest, then falls fast
         ridge = self.config.ridge if self._jacobian is not None else _UNEXPLORED_RIDGE
-        return fit_affine(thetas, np.array(self._feedback), theta_c, weights, ridge, self._jacobian)
+        k = min(self.config.support, len(gaps))
+        nearest = (gaps <= np.partition(gaps, k - 1)[k - 1]).astype(float)
+        a, jac = fit_affine(thetas, feedback, theta_c, nearest, ridge, self._jacobian)
+        residuals = feedback - a - (thetas - theta_c) @ jac.T
+        # the error model needs residual degrees of freedom beyond the 1 + d unknowns
+        weights = error_model_weights(gaps, residuals, nearest > 0, thetas.shape[1] + 4)
+        return fit_affine(thetas, feedback, theta_c, weights, ridge, self._jacobian)
 
     def _ill_posed_direction(self, jac: Array) -> Array | None:
         """An unexplored unit θ-direction to probe if the fitted map is ill-posed, else ``None``.
@@ -275,18 +325,24 @@ class RobustARCHER(Learner):
         self._update_centre()
 
     def _update_radius(self, feedback: Array) -> None:
-        """Grow Δ after a good prediction, shrink it after a bad one (trust-region ratio test)."""
-        assert self._prediction is not None
-        *predicted, improvement = self._prediction
+        """The trust-region ratio test (Conn, Gould & Toint 2000, Alg. 6.1.1).
+
+        ρ = actual / predicted reduction of the distance to the target, the "before" being the
+        model's fitted value at the centre. ρ < ``shrink_below``: halve Δ; ρ > ``grow_above``
+        with the step on the boundary: double Δ; Δ stays within ``trust_bounds``.
+        """
+        assert self._prediction is not None and self.target is not None
+        before, predicted, clipped = self._prediction
         self._prediction = None
-        error = float(np.linalg.norm(feedback - np.array(predicted)))
+        actual = before - float(np.linalg.norm(feedback - self.target))
+        ratio = actual / (before - predicted) if before > predicted else -np.inf
         low, high = self.config.trust_bounds
-        if improvement > 0 and error <= self.config.grow_below * improvement:
-            self.radius = min(2 * self.radius, high)
-            self._count("trust_grow")
-        elif improvement <= 0 or error >= self.config.shrink_above * improvement:
+        if ratio < self.config.shrink_below:
             self.radius = max(self.radius / 2, low)
             self._count("trust_shrink")
+        elif ratio > self.config.grow_above and clipped:
+            self.radius = min(2 * self.radius, high)
+            self._count("trust_grow")
 
     def _update_centre(self) -> None:
         """5. Move the centre to the newest trial only if the refitted model says it is closer.
