@@ -41,6 +41,7 @@ from archer.tasks import (
 )
 
 PAPER_THETA0 = (4.0, 0.3, 2.2)  # m/s, paper-spec §7
+DRAG_STEPS = 10  # RK4 steps per flight: 0.1 µm from a 200-step reference, twice as fast as 20
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,7 @@ def _obs_3cm_ctrl(rng: np.random.Generator) -> Task:
 
 
 def _drag_wind(rng: np.random.Generator) -> Task:
-    return DragArcheryTask(drag=0.03, wind=(0.0, 1.5, 0.0))
+    return DragArcheryTask(drag=0.03, wind=(0.0, 1.5, 0.0), steps=DRAG_STEPS)
 
 
 def _target_10m(rng: np.random.Generator) -> Task:
@@ -86,7 +87,8 @@ def _target_10m(rng: np.random.Generator) -> Task:
 
 
 def _drag_wind_obs(rng: np.random.Generator) -> Task:
-    return ObservationNoise(DragArcheryTask(drag=0.03, wind=(0.0, 1.5, 0.0)), 0.01, seed=rng)
+    drag = DragArcheryTask(drag=0.03, wind=(0.0, 1.5, 0.0), steps=DRAG_STEPS)
+    return ObservationNoise(drag, 0.01, seed=rng)
 
 
 def _bow(rng: np.random.Generator) -> Task:

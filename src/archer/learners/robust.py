@@ -238,6 +238,7 @@ class RobustARCHER(Learner):
         self._probes: Array | None = None
         self._jacobian: Array | None = None  # the last fitted J, the ridge's prior
         self._prediction: list[float] | None = None  # [‖a − r_T‖, ‖predicted − r_T‖, clipped]
+        self._fits: dict[Any, tuple[Array, Array]] = {}  # cache of derived fits, not state
 
     @property
     def recommendation(self) -> Array:
@@ -284,10 +285,15 @@ class RobustARCHER(Learner):
         """Fit r ≈ a + J (θ − θ_c) around trial ``centre`` (default the current centre).
 
         Two passes: the K nearest trials with equal weights, then all trials weighted by
-        :func:`error_model_weights` from that fit's residuals.
+        :func:`error_model_weights` from that fit's residuals. The result depends only on the
+        trials, the centre and the prior J, so it is cached for the next ask.
         """
+        index = self.centre if centre is None else centre
+        key = (index, self.n_told, None if self._jacobian is None else self._jacobian.tobytes())
+        if key in self._fits:
+            return self._fits[key]
         thetas, feedback = np.array(self._thetas), np.array(self._feedback)
-        theta_c = thetas[self.centre if centre is None else centre]
+        theta_c = thetas[index]
         gaps = np.linalg.norm(thetas - theta_c, axis=1)
         ridge = self.config.ridge if self._jacobian is not None else _UNEXPLORED_RIDGE
         k = min(self.config.support, len(gaps))
@@ -296,7 +302,10 @@ class RobustARCHER(Learner):
         residuals = feedback - a - (thetas - theta_c) @ jac.T
         # the error model needs residual degrees of freedom beyond the 1 + d unknowns
         weights = error_model_weights(gaps, residuals, nearest > 0, thetas.shape[1] + 4)
-        return fit_affine(thetas, feedback, theta_c, weights, ridge, self._jacobian)
+        fit = fit_affine(thetas, feedback, theta_c, weights, ridge, self._jacobian)
+        self._fits = {k: v for k, v in self._fits.items() if k[1] == self.n_told}
+        self._fits[key] = fit
+        return fit
 
     def _ill_posed_direction(self, jac: Array) -> Array | None:
         """An unexplored unit θ-direction to probe if the fitted map is ill-posed, else ``None``.
@@ -352,8 +361,8 @@ class RobustARCHER(Learner):
         """
         assert self.target is not None
         newest = self.n_told - 1
-        a_new, _ = self._fit(centre=newest)
         a_old, _ = self._fit()
+        a_new, _ = self._fit(centre=newest)  # cached: the next ask's fit if the centre moves
         if np.linalg.norm(a_new - self.target) < np.linalg.norm(a_old - self.target):
             self.centre = newest
         else:
