@@ -114,3 +114,31 @@ def register(app: typer.Typer) -> None:
                 f'skipped {name}: its package is not installed (pip install "archer[{extra}]")'
             )
         typer.echo(f"wrote {out}/: " + " ".join(p.name for p in paths))
+
+    @app.command("n-sweep")
+    def n_sweep(
+        sessions: int = typer.Option(300, help="Sessions per N × noise × drag cell."),
+        out: Path = typer.Option(Path("archer-nsweep"), "--out", help="Output folder."),
+        trials: int = typer.Option(60, help="Trials per session."),
+        seed: int = typer.Option(0, help="Root seed of every session."),
+        jobs: int = typer.Option(-1, help="Parallel workers (-1: all cores)."),
+    ) -> None:
+        """The paper's open question: ARCHER's N × observation noise × drag, and which N wins."""
+        from archer.benchmark.nsweep import NSweepConfig, run_nsweep, summarise_nsweep
+        from archer.reporting.nsweep import nsweep_markdown, write_nsweep
+
+        config = NSweepConfig(sessions=sessions, trials=trials, seed=seed)
+        ensure_writable_dir(out)
+        with _progress_bar(Console(stderr=True)) as bar:
+            job = bar.add_task("sessions", total=None)
+            store = run_nsweep(
+                config,
+                out,
+                n_jobs=jobs,
+                progress=lambda done, total: bar.update(job, completed=done, total=total),
+            )
+        summary = summarise_nsweep(store)
+        store.close()
+        paths = write_nsweep(summary, out)
+        typer.echo(nsweep_markdown(summary))
+        typer.echo(f"wrote {out}/: " + " ".join(p.name for p in paths))

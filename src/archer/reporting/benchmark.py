@@ -71,6 +71,7 @@ def summarise_records(records: Sequence[SessionRecord], radius: float) -> dict[s
     clipped = np.minimum(np.nan_to_num(truth, nan=CLIP), CLIP)
     for k in CHECKPOINTS:
         row[f"mean_d@{k}"] = float(clipped[:, k - 1].mean()) if k <= trials else None
+    row["mean_d_final"] = float(clipped[:, -1].mean())
     row.update(
         wall_s=wall,
         ms_per_session=1000 * wall / len(records),
