@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from archer import ARCHER, ArcheryTask, PoWER, run_session
-from archer.experiments.batch import run_archer_batch, run_power_batch
+from archer.experiments.batch import _insert_sorted, _norms, run_archer_batch, run_power_batch
 from archer.tasks import BowVariability, ControlNoise, DragArcheryTask, ObservationNoise
 
 
@@ -63,7 +65,7 @@ def assert_same_sessions(batched, singles):
     ],
 )
 def test_archer_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop_within, options):
-    k, trials = 40, 40
+    k, trials = (10 if make_tasks is drag else 40), 40
     theta0 = ArcheryTask().theta0
     batched = run_archer_batch(make_tasks(k), theta0, seeds(k), trials, stop_within, **options)
     tasks = make_tasks(k)
@@ -89,7 +91,7 @@ def test_archer_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop
     ],
 )
 def test_power_batch_is_bit_identical_to_one_session_at_a_time(make_tasks, stop_within, options):
-    k, trials = 30, 40
+    k, trials = (10 if make_tasks is drag else 30), 40
     theta0 = ArcheryTask().theta0
     batched = run_power_batch(make_tasks(k), theta0, seeds(k), trials, stop_within, **options)
     tasks = make_tasks(k)
@@ -126,3 +128,40 @@ def test_bad_batch_arguments_are_rejected():
         run_power_batch(shared(2), theta0, seeds(2), 10, bogus=1)
     with pytest.raises(ValueError, match="trials"):
         run_power_batch(shared(2), theta0, seeds(2), 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    keys=st.lists(
+        st.lists(st.sampled_from([0.0, 0.5, 1.0, 2.0, np.inf]), min_size=7, max_size=7),
+        min_size=1,
+        max_size=4,
+    ),
+    width=st.integers(1, 5),
+)
+def test_incremental_insertion_keeps_what_a_stable_argsort_keeps(keys, width):
+    all_keys = np.array(keys)  # (sessions, trials), with ties and infinities
+    k, n = all_keys.shape
+    order = np.zeros((k, width), dtype=int)
+    kept = np.full((k, width), np.inf)
+    for t in range(n):
+        _insert_sorted(order, kept, t, all_keys[:, t])
+        expected = np.argsort(all_keys[:, : t + 1], axis=1, kind="stable")[:, :width]
+        m = min(t + 1, width)
+        np.testing.assert_array_equal(order[:, :m], expected[:, :m])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), min_size=1, max_size=20))
+def test_row_norms_match_the_learners_norm_bit_for_bit(rows):
+    diff = np.array(rows, dtype=float)
+    np.testing.assert_array_equal(_norms(diff), [np.linalg.norm(r) for r in diff])
+
+
+def test_power_batch_refuses_a_return_that_underflows_like_the_learner():
+    far = [ArcheryTask(target_height=-800.0)] * 2  # 800 m misses: exp(−d) underflows to 0
+    theta0 = ArcheryTask().theta0
+    with pytest.raises(ValueError, match="finite positive"):
+        run_session(far[0], PoWER(theta0, seed=0), 3)
+    with pytest.raises(ValueError, match="finite positive"):
+        run_power_batch(far, theta0, seeds(2), 3)

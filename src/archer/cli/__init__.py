@@ -40,6 +40,9 @@ def _root(
 from archer.cli import reproduce as _reproduce  # noqa: E402
 
 _reproduce.register(app)
+from archer.cli import sweep as _sweep  # noqa: E402
+
+_sweep.register(app)
 from archer.cli import benchmark as _benchmark  # noqa: E402
 
 _benchmark.register(app)

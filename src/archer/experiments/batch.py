@@ -37,10 +37,11 @@ def _norms(diff: Array) -> Array:
 def _insert_sorted(order: Array, keys: Array, new_index: int, new_keys: Array) -> None:
     """Insert trial ``new_index`` into each row's ``order`` (ascending ``keys``, ties by index).
 
-    The rows then hold what ``np.argsort(all_keys, kind="stable")[:width]`` would give; unused
-    slots hold ``inf`` keys.
+    ``new_index`` trials came before, so the first ``min(new_index, width)`` slots are filled.
+    The rows then hold what ``np.argsort(all_keys, kind="stable")[:width]`` would give.
     """
-    pos = (keys <= new_keys[:, None]).sum(axis=1)[:, None]
+    filled = min(new_index, keys.shape[1])
+    pos = (keys[:, :filled] <= new_keys[:, None]).sum(axis=1)[:, None]
     cols = np.arange(keys.shape[1])[None, :]
     prev_keys = np.concatenate([keys[:, :1], keys[:, :-1]], axis=1)
     prev_order = np.concatenate([order[:, :1], order[:, :-1]], axis=1)
@@ -168,8 +169,11 @@ def run_archer_batch(
             top_feedback = batch.feedback[rows[:, None], best]
             theta = archer_step(top_thetas, top_feedback, batch.target, cfg.ridge, cfg.rcond)
             if cfg.tie_break:
-                gaps = np.linalg.norm(batch.thetas[rows, :n] - theta[:, None, :], axis=-1)
-                fired = np.flatnonzero(gaps.min(axis=1) <= cfg.tie_tolerance)
+                past = batch.thetas[:, :n] if rows.size == k else batch.thetas[rows, :n]
+                diff = past - theta[:, None, :]
+                # min ‖θ_i − θ_new‖ as the learner's norm: √ of the smallest Σ diff² (√ is monotone)
+                gap = np.sqrt(np.add.reduce(diff * diff, axis=-1).min(axis=1))
+                fired = np.flatnonzero(gap <= cfg.tie_tolerance)
                 if fired.size:
                     batch.fired[rows[fired], n] = True
                     noise = np.stack([batch.rngs[i].standard_normal(d) for i in rows[fired]])
@@ -214,6 +218,8 @@ def run_power_batch(
         theta = mean[rows] + std[rows] * noise
         dist = batch.tell(n, rows, theta)
         value = np.exp(-dist)
+        if not np.all(value > 0):  # as PoWER._observe: the returns must stay positive
+            raise ValueError(f"reward must return a finite positive number, got {value.min()!r}")
         returns[rows, n] = value
         sub_order, sub_keys = order[rows], keys[rows]
         _insert_sorted(sub_order, sub_keys, n, -value)
