@@ -187,3 +187,25 @@ def test_random_search_samples_around_the_best_trial():
     learner = RandomSearch(THETA0, seed=0, std=1e-6)
     _drive(learner, 5)
     np.testing.assert_allclose(learner.ask(), learner.best.theta, atol=1e-4)
+
+
+def test_dfols_worker_thread_ends_when_the_learner_is_garbage_collected():
+    import gc
+
+    learner = DFOLS(THETA0, seed=0)
+    _drive(learner, 6)  # past the start probes: a worker thread waits for feedback
+    worker = learner._worker
+    assert worker is not None and worker.thread.is_alive()
+    del learner
+    gc.collect()
+    worker.thread.join(timeout=5)
+    assert not worker.thread.is_alive()
+
+
+def test_registry_builds_every_benchmark_learner():
+    from archer.experiments.registry import make_learner
+
+    for name in LEARNERS:
+        learner = make_learner(name, THETA0, 0, {})
+        assert learner.name == name
+        _close(learner)

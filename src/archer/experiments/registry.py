@@ -25,7 +25,12 @@ from archer.experiments.batch import run_archer_batch, run_power_batch
 from archer.experiments.session import SessionResult
 from archer.learners.archer import ARCHER
 from archer.learners.base import Learner
+from archer.learners.cma_es import CMAES
+from archer.learners.dfols import DFOLS
+from archer.learners.pibb import PIBB
 from archer.learners.power import PoWER
+from archer.learners.random_search import RandomSearch
+from archer.learners.robust import RobustARCHER
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.base import Task
 from archer.tasks.drag import DragArcheryTask
@@ -117,7 +122,24 @@ def _power(theta0: Array, seed: SeedLike, **options: Any) -> Learner:
     return PoWER(theta0, seed=seed, **_tuples(options))
 
 
-LEARNERS: dict[str, LearnerFactory] = {"archer": _archer, "power": _power}
+def _plain(cls: type[Learner]) -> LearnerFactory:
+    """A factory for a learner that takes only keyword hyper-parameters (issue 4's peers)."""
+
+    def factory(theta0: Array, seed: SeedLike, **options: Any) -> Learner:
+        return cls(theta0, seed=seed, **_tuples(options))
+
+    return factory
+
+
+LEARNERS: dict[str, LearnerFactory] = {
+    "archer": _archer,
+    "power": _power,
+    "robust_archer": _plain(RobustARCHER),
+    "cma_es": _plain(CMAES),
+    "dfols": _plain(DFOLS),
+    "pibb": _plain(PIBB),
+    "random_search": _plain(RandomSearch),
+}
 BATCH_RUNNERS: dict[str, BatchRunner] = {"archer": run_archer_batch, "power": run_power_batch}
 TASKS: dict[str, TaskFactory] = {"paper": paper_task, "drag": drag_task}
 
