@@ -87,11 +87,14 @@ class _Worker:
             self.asks.put(("error", exc))
 
     def stop(self) -> None:
-        """End the thread if it waits for feedback (idempotent)."""
-        try:
-            self.tells.put_nowait(_STOP)
-        except queue.Full:  # pragma: no cover - a reply is already queued
-            pass
+        """End the thread (idempotent). If feedback is still queued, wait until the thread
+        has taken it and asks again (it never blocks anywhere else), then hand it the stop."""
+        while self.thread.is_alive():
+            try:
+                self.tells.put(_STOP, timeout=0.05)
+                return
+            except queue.Full:
+                continue
 
 
 @dataclass(frozen=True)
