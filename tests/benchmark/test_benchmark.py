@@ -129,6 +129,7 @@ def test_cli_benchmark_end_to_end(tmp_path):
     assert (out / "curves_paper.png").stat().st_size > 0
     rows = list(csv.DictReader(open(out / "benchmark.csv", encoding="utf-8")))
     assert len(rows) == 6 and {r["learner"] for r in rows} == {"archer", "robust_archer", "dfols"}
+    assert "GPL-3.0" in (out / "benchmark.md").read_text()
     summary = json.loads((out / "benchmark.json").read_text())
     assert summary["config"]["sessions"] == 3 and summary["machine"]
 

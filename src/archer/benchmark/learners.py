@@ -61,6 +61,11 @@ LEARNERS: dict[str, LearnerFactory] = {
 OPTIONAL: dict[str, tuple[str, str]] = {"cma_es": ("cma", "peers"), "dfols": ("dfols", "dfols")}
 """Learners behind an optional package: name → (import name, archer extra)."""
 
+NOTES: dict[str, str] = {
+    "dfols": 'DFO-LS is GPL-3.0-or-later, so it is an optional extra: pip install "archer[dfols]"',
+}
+"""What the tables say about a learner that took part."""
+
 
 def available(name: str) -> bool:
     """Whether learner ``name``'s optional package (if any) is installed."""

@@ -109,6 +109,10 @@ def register(app: typer.Typer) -> None:
         wide = Console(width=max(Console().width, 110))
         for table in benchmark_tables(summary):
             wide.print(table)
+        from archer.benchmark.learners import NOTES
+
+        for name in {r["learner"] for r in summary["rows"]} & set(NOTES):
+            typer.echo(f"{name}: {NOTES[name]}")
         for name, extra in summary["skipped"].items():
             typer.echo(
                 f'skipped {name}: its package is not installed (pip install "archer[{extra}]")'

@@ -27,6 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from archer.benchmark.learners import NOTES
 from archer.benchmark.scenarios import SCENARIOS
 from archer.benchmark.store import BenchmarkStore, SessionRecord
 from archer.experiments.storage import atomic_write, write_json
@@ -160,6 +161,10 @@ def markdown_table(summary: dict[str, Any]) -> str:
             cells.append(f"{r['absurd_sessions']} / {r['nonfinite_sessions']}")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+    present = {r["learner"] for r in summary["rows"]}
+    for name, note in NOTES.items():
+        if name in present:
+            lines.append(f"{name}: {note}.\n")
     if summary["skipped"]:
         skipped = ", ".join(
             f'{n} (pip install "archer[{e}]")' for n, e in summary["skipped"].items()
