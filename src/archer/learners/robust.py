@@ -160,9 +160,19 @@ def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: 
     """The least-norm Gauss–Newton step to the model's solution, cut to length ``radius``.
 
     δ = J⁺ (r_T − a) is the smallest change of θ whose predicted outcome is the target (the
-    affine form of ARCHER's Eq. 6, paper-spec §3.2); if ‖δ‖ > radius it is scaled back.
+    affine form of ARCHER's Eq. 6, paper-spec §3.2); if ‖δ‖ > radius it is scaled back. Should
+    δ overflow (a vanishing J), its direction is taken from J scaled to unit size instead, so the
+    step is always finite.
     """
-    step = np.linalg.pinv(jacobian) @ (target - intercept)
+    with np.errstate(over="ignore", invalid="ignore"):  # checked right below
+        step: Array = np.linalg.pinv(jacobian) @ (target - intercept)
+    if not np.all(np.isfinite(step)):
+        size = float(np.max(np.abs(jacobian)))
+        if size == 0.0:
+            return np.zeros(jacobian.shape[1])
+        step = np.linalg.pinv(jacobian / size) @ (target - intercept)  # parallel to δ
+        length = float(np.linalg.norm(step))
+        return step * (radius / length) if length > 0 else step
     length = float(np.linalg.norm(step))
     return step if length <= radius else step * (radius / length)
 
