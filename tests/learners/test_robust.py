@@ -93,6 +93,15 @@ def test_trust_region_step_never_leaves_the_region(jac, a, radius):
     assert np.linalg.norm(step) <= radius * (1 + 1e-12)
 
 
+def test_a_vanishing_map_still_gives_a_finite_step_of_the_trust_radius():
+    """Found by hypothesis: a subnormal J made J⁺ overflow and the step NaN."""
+    jac = np.full((2, 3), 2.2250738585e-313)
+    step = trust_region_step(np.array([0.1, 0.0]), jac, np.zeros(2), 1.0)
+    assert np.all(np.isfinite(step)) and np.linalg.norm(step) == pytest.approx(1.0)
+    zero = trust_region_step(np.ones(2), np.zeros((2, 3)), np.zeros(2), 1.0)
+    assert np.array_equal(zero, [0.0, 0.0, 0.0])
+
+
 def test_first_model_step_hits_a_linear_maps_target_exactly():
     """On f(θ) = Aθ + b the simplex model is exact: trial 4 hits, unless the random plane is
     ill-conditioned and a geometry probe comes first (counted)."""

@@ -166,14 +166,14 @@ def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: 
     """
     with np.errstate(over="ignore", invalid="ignore"):  # checked right below
         step: Array = np.linalg.pinv(jacobian) @ (target - intercept)
-    if not np.all(np.isfinite(step)):
+        length = float(np.linalg.norm(step))
+    if not np.isfinite(length):
         size = float(np.max(np.abs(jacobian)))
         if size == 0.0:
             return np.zeros(jacobian.shape[1])
         step = np.linalg.pinv(jacobian / size) @ (target - intercept)  # parallel to δ
         length = float(np.linalg.norm(step))
         return step * (radius / length) if length > 0 else step
-    length = float(np.linalg.norm(step))
     return step if length <= radius else step * (radius / length)
 
 
