@@ -37,9 +37,9 @@ def _root(
     """Learning to aim from multidimensional feedback."""
 
 
-from archer.cli import reproduce, session, sweep, vision  # noqa: E402
+from archer.cli import benchmark, reproduce, session, sweep, vision  # noqa: E402
 
-for _command in (reproduce, sweep, session, vision):
+for _command in (reproduce, sweep, benchmark, session, vision):
     _command.register(app)
 
 
