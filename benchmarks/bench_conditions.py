@@ -1,4 +1,4 @@
-"""What happens to ARCHER when one of its three conditions [CE §3.1] fails (docs/own_system.md).
+"""What happens to ARCHER when one of its three conditions [CE §3.1] fails (README, "Does ARCHER fit your system?").
 
 On the paper's noise-free archery task, ``--sessions`` seeded sessions of 60 trials per row;
 first hit = first trial whose *true* hit is within 5 cm of the real centre.

@@ -95,5 +95,5 @@ def test_the_sample_config_is_the_one_the_docs_show():
 
     assert len(load_config(EXAMPLE).sessions) == 450
     body = "\n".join(line for line in EXAMPLE.read_text().splitlines() if not line.startswith("#"))
-    docs = (EXAMPLE.parents[1] / "docs" / "sweeps.md").read_text()
+    docs = (EXAMPLE.parents[1] / "README.md").read_text()
     assert body.strip() in docs

@@ -1,6 +1,6 @@
 """Sweep configs: a TOML file (or a dict) that names a grid of learners, task variants and seeds.
 
-Layout (docs/sweeps.md, examples/sweep.toml)::
+Layout (README "Running sweeps", examples/sweep.toml)::
 
     name = "demo"            # the store's default name: archer-results/demo.sqlite
     root_seed = 2026         # every session's streams come from SeedSequence(root_seed, ...)

@@ -2,7 +2,7 @@
 
 The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference. This variant
 keeps its idea, a local linear map from θ to the feedback vector solved for the target, and adds
-one fix for each failure measured on the archery task (``docs/benchmark.md``):
+one fix for each failure measured on the archery task (README, "Benchmark"):
 
 1. **Well-spread warm-up.** Trials 1..m+1 are the vertices of a regular simplex of radius
    ``probe_scale`` centred on θ₀, in a random orientation. Random warm-up noise sometimes gives
@@ -179,7 +179,7 @@ def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: 
 
 @dataclass(frozen=True)
 class RobustARCHERConfig:
-    """Robust ARCHER's hyper-parameters ([ours], chosen from the runs in ``docs/benchmark.md``).
+    """Robust ARCHER's hyper-parameters ([ours], chosen from the runs in the README's "Benchmark" section).
 
     Attributes:
         probe_scale: radius of the warm-up simplex around θ₀, θ units (m/s); the common
