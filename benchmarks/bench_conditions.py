@@ -1,4 +1,6 @@
-"""What happens to ARCHER when one of its three conditions [CE §3.1] fails (README, "Does ARCHER fit your system?").
+"""What happens to ARCHER when one of its three conditions [CE §3.1] fails.
+
+The README's "Does ARCHER fit your system?" shows the table this prints.
 
 On the paper's noise-free archery task, ``--sessions`` seeded sessions of 60 trials per row;
 first hit = first trial whose *true* hit is within 5 cm of the real centre.

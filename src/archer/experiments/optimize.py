@@ -5,7 +5,8 @@ ARCHER (or PoWER) proposes θ, ``f`` is evaluated, and the loop stops after ``tr
 or at the first trial closer than ``stop_within`` to the target.
 
 ARCHER needs the three conditions of [CE §3.1]: a known target, feedback that decomposes into
-components (a vector, not a score) and a smooth ``f``; see the README, "Does ARCHER fit your system?".
+components (a vector, not a score) and a smooth ``f``; see the README, "Does ARCHER fit your
+system?".
 """
 
 from __future__ import annotations

@@ -179,7 +179,7 @@ def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: 
 
 @dataclass(frozen=True)
 class RobustARCHERConfig:
-    """Robust ARCHER's hyper-parameters ([ours], chosen from the runs in the README's "Benchmark" section).
+    """Robust ARCHER's hyper-parameters ([ours], chosen from the runs in the README's Benchmark).
 
     Attributes:
         probe_scale: radius of the warm-up simplex around θ₀, θ units (m/s); the common
