@@ -153,24 +153,60 @@ def next_theta(
 @_command(cls=_OneLineErrors)
 def record(
     name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
-    hit: tuple[str, str] = typer.Option(..., "--hit", help="The hit X Y relative to the centre."),
+    hit: tuple[str, str] | None = typer.Option(
+        None, "--hit", help="The hit X Y relative to the centre, metres."
+    ),
+    image: Path | None = typer.Option(
+        None, "--image", help="A photo of the face with the arrow: the hit is detected in it."
+    ),
+    face_diameter: float = typer.Option(
+        0.5, "--face-diameter", help="With --image: the face diameter, metres (the scale)."
+    ),
     trial: int | None = typer.Option(
         None, "--trial", help="Refuse unless this is the pending trial."
     ),
     directory: Path | None = _DIR,
 ) -> None:
-    """Record the hit of the pending trial and print the next θ."""
-    x, y = (_numbers(v, "--hit") for v in hit)
-    if len(x) != 1 or len(y) != 1:
-        raise ValueError(f"--hit must be two numbers X Y, got {' '.join(hit)!r}")
+    """Record the hit of the pending trial (typed, or detected in a photo); print the next θ."""
+    if (hit is None) == (image is None):
+        raise ValueError("give the hit either as --hit X Y or as --image PATH (exactly one)")
+    feedback = _hit_from_image(image, face_diameter) if image is not None else _typed_hit(hit)
     with _open(name, directory) as s:
         number = s.pending_trial if trial is None else trial
-        theta = s.record([x[0], y[0]], trial=number)
+        theta = s.record(feedback, trial=number)
         done = s.trials[-1]
         typer.echo(
             f"trial {done.trial} recorded: hit {_fmt(done.feedback)}, distance {done.distance:.4g}"
         )
         _show_next(s, theta)
+
+
+def _typed_hit(hit: tuple[str, str] | None) -> list[float]:
+    assert hit is not None
+    x, y = (_numbers(v, "--hit") for v in hit)
+    if len(x) != 1 or len(y) != 1:
+        raise ValueError(f"--hit must be two numbers X Y, got {' '.join(hit)!r}")
+    return [x[0], y[0]]
+
+
+def _hit_from_image(image: Path, face_diameter: float) -> list[float]:
+    """The hit detected in ``image`` (``archer.vision``); a low-confidence hit is refused.
+
+    Nothing is recorded unless the detector is confident: a doubtful photo is for a person to
+    check (``archer vision detect PHOTO --show out.png``) and then to type with ``--hit``.
+    """
+    from archer.vision.detect import DetectorConfig, detect, read_image
+
+    config = DetectorConfig(face_diameter=face_diameter)
+    found = detect(read_image(image), config=config)
+    if not found.reliable:
+        raise ValueError(
+            f"{image}: the detected hit {_fmt(found.hit)} has low confidence "
+            f"({found.confidence:.2f} < {config.low_confidence}); nothing recorded. Check it with "
+            f"'archer vision detect {image} --show check.png' and record it with --hit X Y"
+        )
+    typer.echo(f"detected in {image}: hit {_fmt(found.hit)}, confidence {found.confidence:.2f}")
+    return [float(v) for v in found.hit]
 
 
 @_command(cls=_OneLineErrors)
