@@ -1,7 +1,7 @@
 """How the next θ is chosen: ask/tell learners. Learners never import tasks."""
 
 from archer.learners.archer import ARCHER, ARCHERConfig, archer_step
-from archer.learners.base import Best, History, Learner, exp_distance_reward
+from archer.learners.base import Best, History, Learner, ScalarLearner, exp_distance_reward
 from archer.learners.cma_es import CMAES, CMAESConfig
 from archer.learners.dfols import DFOLS, DFOLSConfig
 from archer.learners.pibb import PIBB, PIBBConfig, pibb_weights
@@ -27,6 +27,7 @@ __all__ = [
     "RandomSearchConfig",
     "RobustARCHER",
     "RobustARCHERConfig",
+    "ScalarLearner",
     "archer_step",
     "exp_distance_reward",
     "kober_variance",

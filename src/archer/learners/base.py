@@ -187,6 +187,37 @@ class Learner(ABC):
         self.counters[event] = self.counters.get(event, 0) + 1
 
 
+class ScalarLearner(Learner):
+    """A learner that ranks trials by a scalar return, ``reward(feedback, target) -> float``.
+
+    It receives the same vector feedback as every learner and reduces it itself; the default is
+    the paper's R = exp(−‖r − r_T‖) [CE Eq. 1], and any callable can replace it.
+    """
+
+    def __init__(
+        self,
+        theta0: ArrayLike,
+        target: ArrayLike | None = None,
+        *,
+        seed: SeedLike = None,
+        reward: RewardFn = exp_distance_reward,
+        config: Any = None,
+        **options: Any,
+    ) -> None:
+        super().__init__(theta0, target, seed=seed, config=config, **options)
+        if not callable(reward):
+            raise TypeError(f"reward must be callable, got {reward!r}")
+        self.reward = reward
+
+    def _return(self, feedback: Array) -> float:
+        """The scalar return of ``feedback``; a non-finite value raises ``ValueError``."""
+        assert self.target is not None  # set by the first tell
+        value = float(self.reward(feedback, self.target))
+        if not np.isfinite(value):
+            raise ValueError(f"reward must return a finite number, got {value!r}")
+        return value
+
+
 def _tuples(config: dict[str, Any]) -> dict[str, Any]:
     """JSON turns tuples into lists; frozen configs want tuples back."""
     return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
 from archer.learners._adapter import ReplayLearner, require
-from archer.learners.base import RewardFn, exp_distance_reward
+from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ class CMAESConfig:
             at_least(self.popsize, 2, "popsize")
 
 
-class CMAES(ReplayLearner):
+class CMAES(ReplayLearner, ScalarLearner):
     """CMA-ES (pycma) behind the ask/tell contract of :class:`~archer.learners.base.Learner`.
 
     Example:
@@ -69,10 +69,7 @@ class CMAES(ReplayLearner):
         **options: Any,
     ) -> None:
         cma = require("cma", "cma", "peers", "CMAES")
-        super().__init__(theta0, target, seed=seed, config=config, **options)
-        if not callable(reward):
-            raise TypeError(f"reward must be callable, got {reward!r}")
-        self.reward = reward
+        super().__init__(theta0, target, seed=seed, reward=reward, config=config, **options)
         opts: dict[str, Any] = {
             "seed": np.nan,  # pycma leaves np.random alone ...
             "randn": self._randn,  # ... and draws from our Generator instead
@@ -114,10 +111,7 @@ class CMAES(ReplayLearner):
         super().tell(theta, feedback)
 
     def _observe(self, theta: Array, feedback: Array) -> None:
-        assert self.target is not None
-        value = float(self.reward(feedback, self.target))
-        if not np.isfinite(value):
-            raise ValueError(f"reward must return a finite number, got {value!r}")
+        value = self._return(feedback)
         self._values.append(-value)
         if len(self._values) == len(self._population):
             self.es.tell(self._population, self._values)

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners.base import Learner, RewardFn, exp_distance_reward
+from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 
 
 def pibb_weights(costs: Array, eliteness: float) -> Array:
@@ -59,7 +59,7 @@ class PIBBConfig:
             raise ValueError(f"decay must be in (0, 1], got {self.decay}")
 
 
-class PIBB(Learner):
+class PIBB(ScalarLearner):
     """PI-BB (module docstring); a scalar learner, like PoWER it takes ``reward=``."""
 
     Config: ClassVar[type] = PIBBConfig
@@ -76,10 +76,7 @@ class PIBB(Learner):
         config: PIBBConfig | None = None,
         **options: Any,
     ) -> None:
-        super().__init__(theta0, target, seed=seed, config=config, **options)
-        if not callable(reward):
-            raise TypeError(f"reward must be callable, got {reward!r}")
-        self.reward = reward
+        super().__init__(theta0, target, seed=seed, reward=reward, config=config, **options)
         self.mean = self.theta0.copy()
         self.std = self.config.exploration_std
         self._costs: list[float] = []  # of the current batch
@@ -88,10 +85,7 @@ class PIBB(Learner):
         return self.mean + self.std * self.rng.standard_normal(self.mean.size)
 
     def _observe(self, theta: Array, feedback: Array) -> None:
-        assert self.target is not None
-        value = float(self.reward(feedback, self.target))
-        if not np.isfinite(value):
-            raise ValueError(f"reward must return a finite number, got {value!r}")
+        value = self._return(feedback)
         self._costs.append(-value)
         if len(self._costs) == self.config.batch:
             thetas = np.array(self._thetas[-self.config.batch :])

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners.base import Learner, RewardFn, exp_distance_reward
+from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 
 
 def power_update(mean: Array, thetas: Array, returns: Array, n_best: int) -> Array:
@@ -82,7 +82,7 @@ class PoWERConfig:
             )
 
 
-class PoWER(Learner):
+class PoWER(ScalarLearner):
     """PoWER with importance sampling over the σ best trials [CE §3.1].
 
     It receives the same vector feedback as every learner and reduces it with ``reward``
@@ -103,10 +103,7 @@ class PoWER(Learner):
         config: PoWERConfig | None = None,
         **options: Any,
     ) -> None:
-        super().__init__(theta0, target, seed=seed, config=config, **options)
-        if not callable(reward):
-            raise TypeError(f"reward must be callable, got {reward!r}")
-        self.reward = reward
+        super().__init__(theta0, target, seed=seed, reward=reward, config=config, **options)
         self.mean = self.theta0.copy()
         self.std = np.full(self.theta0.size, self.config.exploration_std)
         self._returns: list[float] = []
@@ -115,9 +112,8 @@ class PoWER(Learner):
         return self.mean + self.std * self.rng.standard_normal(self.mean.size)
 
     def _observe(self, theta: Array, feedback: Array) -> None:
-        assert self.target is not None
-        value = float(self.reward(feedback, self.target))
-        if not np.isfinite(value) or value <= 0:
+        value = self._return(feedback)
+        if value <= 0:
             raise ValueError(f"reward must return a finite positive number, got {value!r}")
         self._returns.append(value)
         thetas, returns = np.array(self._thetas), np.array(self._returns)

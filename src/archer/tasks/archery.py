@@ -53,23 +53,9 @@ def ballistic_hit(
 class ArcheryTask(ArcheryGeometry):
     """The simulated archery task of [CE §4.1], with the defaults of paper-spec §7.
 
-    Attributes:
-        distance: D, metres from the launch point to the target plane (real setup: 2.2 m,
-            [CE Fig. 4]).
-        gravity: g, m/s².
-        target_height: height of the target centre above the launch point, metres ([ours]: 0).
-        face_diameter: target face diameter, metres ([CE Fig. 4]: 0.5 m); for display only.
-        success_radius: a hit within this distance of the centre counts as a success
-            ([CE §4.1]: 5 cm, "the innermost ring").
-        min_forward_speed: shots with a forward speed at or below this never reach the plane.
-        miss_feedback: the finite penalty feedback of a shot that never reaches the plane.
-        hand_gain: ``None`` (default) for θ = launch velocity [CE §3.1]. A number k switches to
-            the hand-vector parameterisation of paper-spec §1.5: θ = p_bow − p_string in metres
-            and the launch velocity is k·θ (direction from the hands, speed proportional to the
-            draw). The learning problem is the same up to the linear scale k.
-
-    The fields, their checks, ``theta0``, ``velocity()`` and the sizes come from
-    :class:`~archer.tasks.geometry.ArcheryGeometry`, shared with the drag task.
+    The fields (distance, gravity, target height, face, success radius, the finite miss
+    penalty and the optional hand-vector gain), their checks, ``theta0``, ``velocity()`` and the
+    sizes come from :class:`~archer.tasks.geometry.ArcheryGeometry`, shared with the drag task.
     """
 
     def evaluate(self, theta: ArrayLike) -> Outcome:
