@@ -120,16 +120,8 @@ def _tuples(fields: dict[str, Any]) -> dict[str, Any]:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}
 
 
-def _archer(theta0: Array, seed: SeedLike, **options: Any) -> Learner:
-    return ARCHER(theta0, seed=seed, **_tuples(options))
-
-
-def _power(theta0: Array, seed: SeedLike, **options: Any) -> Learner:
-    return PoWER(theta0, seed=seed, **_tuples(options))
-
-
 def _plain(cls: type[Learner]) -> LearnerFactory:
-    """A factory for a learner that takes only keyword hyper-parameters (issue 4's peers)."""
+    """A factory for a learner whose hyper-parameters are all keywords (every shipped learner)."""
 
     def factory(theta0: Array, seed: SeedLike, **options: Any) -> Learner:
         return cls(theta0, seed=seed, **_tuples(options))
@@ -138,13 +130,7 @@ def _plain(cls: type[Learner]) -> LearnerFactory:
 
 
 LEARNERS: dict[str, LearnerFactory] = {
-    "archer": _archer,
-    "power": _power,
-    "robust_archer": _plain(RobustARCHER),
-    "cma_es": _plain(CMAES),
-    "dfols": _plain(DFOLS),
-    "pibb": _plain(PIBB),
-    "random_search": _plain(RandomSearch),
+    cls.name: _plain(cls) for cls in (ARCHER, PoWER, RobustARCHER, CMAES, DFOLS, PIBB, RandomSearch)
 }
 BATCH_RUNNERS: dict[str, BatchRunner] = {"archer": run_archer_batch, "power": run_power_batch}
 TASKS: dict[str, TaskFactory] = {"paper": paper_task, "drag": drag_task}
