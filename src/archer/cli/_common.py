@@ -6,6 +6,9 @@ import os
 import tempfile
 from pathlib import Path
 
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
 
 def ensure_writable_dir(path: Path) -> None:
     """Create ``path`` if needed and check that a file can be written in it, before any work.
@@ -23,3 +26,16 @@ def ensure_writable_dir(path: Path) -> None:
         ) from exc
     if not os.access(path, os.W_OK):
         raise OSError(f"cannot write to output folder {str(path)!r}: permission denied")
+
+
+def session_progress(label: str = "sessions", *, disable: bool = False) -> Progress:
+    """The progress bar of the long-running commands, on stderr, gone when it finishes."""
+    return Progress(
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+        disable=disable,
+    )

@@ -8,10 +8,9 @@ from typing import Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from archer.cli._common import ensure_writable_dir
+from archer.cli._common import ensure_writable_dir, session_progress
 
 
 def _machine() -> str:
@@ -19,17 +18,6 @@ def _machine() -> str:
 
     return (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()}"
-    )
-
-
-def _progress_bar(console: Console) -> Progress:
-    return Progress(
-        TextColumn("sessions"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
     )
 
 
@@ -93,8 +81,7 @@ def register(app: typer.Typer) -> None:
             options["learners"] = tuple(learner)
         config = BenchmarkConfig(**options)
         ensure_writable_dir(out)
-        console = Console(stderr=True)
-        with _progress_bar(console) as bar:
+        with session_progress() as bar:
             job = bar.add_task("sessions", total=None)
             store = run_benchmark(
                 config,
@@ -133,7 +120,7 @@ def register(app: typer.Typer) -> None:
 
         config = NSweepConfig(sessions=sessions, trials=trials, seed=seed)
         ensure_writable_dir(out)
-        with _progress_bar(Console(stderr=True)) as bar:
+        with session_progress() as bar:
             job = bar.add_task("sessions", total=None)
             store = run_nsweep(
                 config,

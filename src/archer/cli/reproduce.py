@@ -7,10 +7,9 @@ from typing import Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from archer.cli._common import ensure_writable_dir
+from archer.cli._common import ensure_writable_dir, session_progress
 
 
 def summary_table(summary: dict[str, Any]) -> Table:
@@ -72,15 +71,7 @@ def register(app: typer.Typer) -> None:
 
         config = ReproduceConfig(sessions=sessions, trials=trials, seed=seed)
         ensure_writable_dir(out)
-        console = Console(stderr=True)
-        with Progress(
-            TextColumn("sessions"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-        ) as bar:
+        with session_progress() as bar:
             job = bar.add_task("sessions", total=sessions * len(LEARNERS))
             summary = run(out, config, progress=lambda: bar.advance(job))
         Console(width=max(Console().width, 100)).print(summary_table(summary))

@@ -8,8 +8,9 @@ from typing import Any
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+
+from archer.cli._common import session_progress
 
 
 def report_table(rows: list[dict[str, Any]], title: str) -> Table:
@@ -66,16 +67,7 @@ def register(app: typer.Typer) -> None:
         cfg = load_config(config)
         if dask_scheduler is not None:
             backend = "dask"
-        console = Console(stderr=True)
-        with Progress(
-            TextColumn(f"sweep {escape(cfg.name)}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-            disable=quiet,
-        ) as bar:
+        with session_progress(f"sweep {escape(cfg.name)}", disable=quiet) as bar:
             job = bar.add_task("sessions", total=None)
 
             def advance(done: int, total: int) -> None:
