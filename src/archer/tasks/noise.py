@@ -123,7 +123,19 @@ class ObservationNoise(NoiseWrapper):
         return self.observe(self.task.evaluate(theta))
 
 
-class ControlNoise(NoiseWrapper):
+class ExecutionNoise(NoiseWrapper):
+    """A wrapper whose noise acts on θ before the shot: the task executes ``perturb(θ)``."""
+
+    @abstractmethod
+    def perturb(self, theta: ArrayLike) -> Array:
+        """The executed θ for the commanded θ (one or a batch), drawing from the stream."""
+
+    def evaluate(self, theta: ArrayLike) -> Outcome:
+        """Execute the perturbed θ (one or a batch)."""
+        return self.task.evaluate(self.perturb(theta))
+
+
+class ControlNoise(ExecutionNoise):
     """The executed θ is θ + σ_θ ε (paper-spec §5.4, "robot control errors").
 
     Args:
@@ -141,12 +153,8 @@ class ControlNoise(NoiseWrapper):
         arr = finite_array(theta, "theta")
         return arr + self.std * self._normal(arr.shape)
 
-    def evaluate(self, theta: ArrayLike) -> Outcome:
-        """Execute θ (one or a batch) with control noise."""
-        return self.task.evaluate(self.perturb(theta))
 
-
-class BowVariability(NoiseWrapper):
+class BowVariability(ExecutionNoise):
     """Per-shot bow gain: the executed θ is g·θ, g = exp(σ_g ε) (paper-spec §5.4, "bow").
 
     The gain scales the launch velocity (in both θ modes), so the speed varies by about σ_g
@@ -167,10 +175,6 @@ class BowVariability(NoiseWrapper):
         arr = finite_array(theta, "theta")
         gain = np.exp(self.gain_std * self._normal(arr.shape[:-1]))
         return arr * np.asarray(gain)[..., None]
-
-    def evaluate(self, theta: ArrayLike) -> Outcome:
-        """Execute θ (one or a batch) with a random bow gain per shot."""
-        return self.task.evaluate(self.perturb(theta))
 
 
 def evaluate_each(tasks: Sequence[Task], thetas: Array) -> Outcome:
