@@ -1,4 +1,5 @@
-"""Learner classes by name, so that a journal and :func:`archer.optimize` can rebuild them."""
+"""Learner classes by name, so that a journal, :func:`archer.optimize` and the sweep registry
+(experiments/registry.py) build them from one table."""
 
 from __future__ import annotations
 
@@ -7,11 +8,22 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from archer._validation import SeedLike
-from archer.learners import ARCHER, Learner, PoWER
+from archer.learners import (
+    ARCHER,
+    CMAES,
+    DFOLS,
+    PIBB,
+    Learner,
+    PoWER,
+    RandomSearch,
+    RobustARCHER,
+)
 
-LEARNERS: dict[str, type[Learner]] = {ARCHER.name: ARCHER, PoWER.name: PoWER}
-"""The learners every session can be built from, by their ``name``; any other imported
-:class:`Learner` subclass with a ``name`` is found too (:func:`learner_class`)."""
+LEARNERS: dict[str, type[Learner]] = {
+    cls.name: cls for cls in (ARCHER, PoWER, RobustARCHER, CMAES, DFOLS, PIBB, RandomSearch)
+}
+"""The shipped learners, by their ``name``; any other imported :class:`Learner` subclass with a
+``name`` is found too (:func:`learner_class`), so a journal can hold a user's own learner."""
 
 
 def _subclasses(cls: Any) -> list[Any]:

@@ -22,15 +22,9 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike
 from archer.experiments.batch import run_archer_batch, run_power_batch
+from archer.experiments.learner_names import LEARNERS as LEARNER_CLASSES
 from archer.experiments.session import SessionResult
-from archer.learners.archer import ARCHER
 from archer.learners.base import Learner
-from archer.learners.cma_es import CMAES
-from archer.learners.dfols import DFOLS
-from archer.learners.pibb import PIBB
-from archer.learners.power import PoWER
-from archer.learners.random_search import RandomSearch
-from archer.learners.robust import RobustARCHER
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.base import Task
 from archer.tasks.drag import DragArcheryTask
@@ -129,9 +123,7 @@ def _plain(cls: type[Learner]) -> LearnerFactory:
     return factory
 
 
-LEARNERS: dict[str, LearnerFactory] = {
-    cls.name: _plain(cls) for cls in (ARCHER, PoWER, RobustARCHER, CMAES, DFOLS, PIBB, RandomSearch)
-}
+LEARNERS: dict[str, LearnerFactory] = {name: _plain(cls) for name, cls in LEARNER_CLASSES.items()}
 BATCH_RUNNERS: dict[str, BatchRunner] = {"archer": run_archer_batch, "power": run_power_batch}
 TASKS: dict[str, TaskFactory] = {"paper": paper_task, "drag": drag_task}
 
