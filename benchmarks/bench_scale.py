@@ -17,13 +17,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from archer import ARCHER, PoWER, run_session
 from archer.experiments.batch import run_archer_batch, run_power_batch
 from archer.experiments.config import parse_config
 from archer.experiments.sweep import sweep
 from archer.tasks import ArcheryTask, DragArcheryTask
+from archer.tasks.drag import reference_hit
 
 
 def best_time(fn: Callable[[], object], repeat: int) -> float:
@@ -66,7 +66,7 @@ def closed_form(n: int, repeat: int) -> list[tuple[str, str, float, str, str]]:
 
 
 def drag_error(n: int) -> float:
-    """Worst |hit − solve_ivp hit| (m) over ``n`` random shots, k and winds (tests/test_drag.py)."""
+    """Worst |hit − solve_ivp hit| (m) over ``n`` random shots, k and winds (``reference_hit``)."""
     rng = np.random.default_rng(1)
     worst = 0.0
     for _ in range(n // 10):
@@ -76,27 +76,7 @@ def drag_error(n: int) -> float:
         shots = near_solutions(rng, 10)
         ours = DragArcheryTask(drag=k, wind=tuple(wind)).evaluate(shots).feedback
         for v, hit in zip(shots, ours, strict=True):
-
-            def rhs(_t: float, u: np.ndarray, k: float = k, w: np.ndarray = wind) -> np.ndarray:
-                rel = u[3:] - w
-                a = -k * np.linalg.norm(rel) * rel
-                a[2] -= 9.81
-                return np.concatenate([u[3:], a])
-
-            def plane(_t: float, u: np.ndarray) -> float:
-                return float(u[0] - 2.2)
-
-            plane.terminal = True  # type: ignore[attr-defined]
-            sol = solve_ivp(
-                rhs,
-                (0, 60),
-                np.r_[0.0, 0.0, 0.0, v],
-                method="DOP853",
-                rtol=1e-10,
-                atol=1e-12,
-                events=plane,
-            )
-            worst = max(worst, float(np.abs(sol.y_events[0][0][1:3] - hit).max()))
+            worst = max(worst, float(np.abs(reference_hit(v, k, wind)[0] - hit).max()))
     return worst
 
 

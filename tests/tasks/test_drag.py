@@ -6,35 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.integrate import solve_ivp
 
 from archer.tasks import ArcheryTask, DragArcheryTask, drag_hit
-
-
-def reference_hit(v0, drag, wind, distance=2.2, gravity=9.81):
-    """solve_ivp (DOP853, rtol 1e-10) of a = −g ẑ − k‖v − w‖(v − w), event at x = D."""
-
-    def rhs(_t, u):
-        rel = u[3:] - wind
-        a = -drag * np.linalg.norm(rel) * rel
-        a[2] -= gravity
-        return np.concatenate([u[3:], a])
-
-    def plane(_t, u):
-        return u[0] - distance
-
-    plane.terminal, plane.direction = True, 1
-    sol = solve_ivp(
-        rhs,
-        (0.0, 60.0),
-        np.r_[0.0, 0.0, 0.0, v0],
-        method="DOP853",
-        rtol=1e-10,
-        atol=1e-12,
-        events=plane,
-    )
-    assert sol.status == 1, "the reference shot must reach the plane"
-    return sol.y_events[0][0][1:3], sol.t_events[0][0]
+from archer.tasks.drag import reference_hit
 
 
 def random_shots(rng, n):
@@ -181,3 +155,8 @@ def test_bad_theta_is_rejected():
         DragArcheryTask().evaluate([4.0, float("nan"), 2.0])
     with pytest.raises(ValueError, match="shape"):
         DragArcheryTask().evaluate([4.0, 2.0])
+
+
+def test_reference_refuses_a_shot_that_never_reaches_the_plane():
+    with pytest.raises(ValueError, match="does not reach the plane"):
+        reference_hit([-1.0, 0.0, 1.0], 0.03, [0.0, 0.0, 0.0])

@@ -142,6 +142,49 @@ def drag_hit(
     return feedback, flight_time, reached
 
 
+def reference_hit(
+    velocity: ArrayLike,
+    drag: float,
+    wind: ArrayLike,
+    distance: float = 2.2,
+    gravity: float = 9.81,
+) -> tuple[Array, float]:
+    """The slow, accurate reference for :func:`drag_hit`: one shot through ``solve_ivp``.
+
+    Integrates a = −g ẑ − k‖v − w‖(v − w) with DOP853 (rtol 1e-10, atol 1e-12) up to the event
+    x = D. The batched integrator is tested and benchmarked against it.
+
+    Returns:
+        ``(hit, flight_time)``: the (lateral, vertical) hit relative to launch height, metres,
+        and the time of flight, seconds.
+
+    Raises:
+        ValueError: the shot does not reach the plane within 60 s.
+    """
+    from scipy.integrate import solve_ivp
+
+    wind_arr = np.asarray(wind, dtype=float)
+
+    def rhs(_t: float, u: Array) -> Array:
+        # written out again, independent of drag_acceleration, so that it can check it
+        rel = u[3:] - wind_arr
+        a = -drag * np.linalg.norm(rel) * rel
+        a[2] -= gravity
+        return np.concatenate([u[3:], a])
+
+    def plane(_t: float, u: Array) -> float:
+        return float(u[0] - distance)
+
+    plane.terminal, plane.direction = True, 1  # type: ignore[attr-defined]
+    start = np.r_[0.0, 0.0, 0.0, np.asarray(velocity, dtype=float)]
+    sol = solve_ivp(rhs, (0.0, 60.0), start, method="DOP853", rtol=1e-10, atol=1e-12, events=plane)
+    if sol.status != 1:
+        raise ValueError(
+            f"the shot {velocity!r} does not reach the plane x = {distance} within 60 s"
+        )
+    return sol.y_events[0][0][1:3], float(sol.t_events[0][0])
+
+
 @dataclass(frozen=True)
 class DragArcheryTask(ArcheryGeometry):
     """The archery task with quadratic air drag and wind (paper-spec §5.4).
