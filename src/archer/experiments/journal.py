@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, positive
 from archer.experiments.learner_names import build_learner, learner_class
+from archer.experiments.storage import atomic_write
 from archer.learners.base import Best, Learner
 from archer.tasks.archery import DEFAULT_THETA0
 
@@ -295,7 +296,7 @@ class Session:
         d = len(self.config["theta0"])
         m = trials[0].feedback.size if trials else 0
         header = ["trial", *(f"theta_{i}" for i in range(d)), *(f"feedback_{i}" for i in range(m))]
-        with path.open("w", newline="", encoding="utf-8") as handle:
+        with atomic_write(path) as handle:
             writer = csv.writer(handle)
             writer.writerow([*header, "distance", "recorded_at"])
             for t in trials:

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from archer.experiments.storage import atomic_write
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS sessions (
@@ -238,10 +240,8 @@ class SweepStore:
         header += ["session", "trial"]
         header += [f"theta_{i + 1}" for i in range(d)] + [f"feedback_{i + 1}" for i in range(m)]
         header += ["distance", "true_distance", "reached", "events"]
-        out = Path(path)
-        tmp = out.with_name(f".{out.name}.tmp")
         count = 0
-        with open(tmp, "w", newline="", encoding="utf-8") as handle:
+        with atomic_write(Path(path)) as handle:
             writer = csv.writer(handle)
             writer.writerow(header)
             for (
@@ -261,5 +261,4 @@ class SweepStore:
                     + [repr(dist), repr(true_dist), reached, events]
                 )
                 count += 1
-        tmp.replace(out)
         return count
