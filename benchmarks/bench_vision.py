@@ -24,7 +24,7 @@ import numpy as np
 from joblib import Parallel, delayed
 
 from archer import ARCHER, ArcheryTask, run_session
-from archer.experiments.camera import run_camera_session
+from archer.runs.camera import run_camera_session
 from archer.vision import VisionError, default_model, detect
 from archer.vision.render import random_rendering
 

@@ -41,7 +41,7 @@ def finite_array(value: ArrayLike, name: str) -> Array:
         raise TypeError(f"{name} must be numeric, got {value!r}") from exc
     if not np.all(np.isfinite(arr)):
         bad = arr[~np.isfinite(arr)].ravel()[0]
-        raise ValueError(f"{name} contains a non-finite value ({bad}): {_short(arr)}")
+        raise ValueError(f"{name} contains a non-finite value ({bad}): {brief(arr)}")
     return arr
 
 
@@ -53,7 +53,7 @@ def vector(value: ArrayLike, name: str, size: int | None = None) -> Array:
     if arr.size == 0:
         raise ValueError(f"{name} must not be empty")
     if size is not None and arr.size != size:
-        raise ValueError(f"{name} must have {size} components, got {arr.size}: {_short(arr)}")
+        raise ValueError(f"{name} must have {size} components, got {arr.size}: {brief(arr)}")
     return arr
 
 
@@ -72,5 +72,6 @@ def at_least(value: int, minimum: int, name: str) -> None:
         raise ValueError(f"{name} must be at least {minimum}, got {value}")
 
 
-def _short(arr: Any) -> str:
+def brief(arr: Any) -> str:
+    """A short text of an array for error messages: at most 8 entries, 4 digits."""
     return np.array2string(np.asarray(arr), precision=4, threshold=8)

@@ -162,3 +162,34 @@ def test_best_is_the_closest_told_trial():
         learner.tell(learner.ask(), fb)
     assert learner.best.trial == 2
     assert learner.best.distance == pytest.approx(np.hypot(0.1, 0.1))
+
+
+def test_a_proposal_that_repeats_a_failed_trial_takes_the_tie_break():
+    learner = ARCHER([0.0, 0.0], target=[0.0, 0.0], seed=0, warmup=2, n_best=2)
+    f = lambda th: np.array([th[0] + 0.3, th[1] - 0.2])  # noqa: E731 - a linear map
+    for _ in range(2):
+        theta = learner.ask()
+        learner.tell(theta, f(theta))
+    planned = learner.ask()  # the regression step, with no tie-break yet
+    assert learner.counters.get("tie_breaks", 0) == 0
+    again = ARCHER.from_state(learner.state_dict())
+    again.tell_failure(planned)  # the system gave nothing for it
+    moved = again.ask()
+    assert again.counters["tie_breaks"] == 1 and again.counters["failed_trials"] == 1
+    assert not np.allclose(moved, planned)
+    np.testing.assert_array_equal(again.failures, [planned])
+
+
+def test_a_failed_trial_survives_the_state_round_trip():
+    learner = ARCHER([4.0, 0.3, 2.2], seed=2)
+    learner.tell_failure(learner.ask())
+    restored = ARCHER.from_state(learner.state_dict())
+    np.testing.assert_array_equal(restored.failures, learner.failures)
+    np.testing.assert_array_equal(restored.ask(), learner.ask())
+
+
+def test_none_feedback_points_to_tell_failure():
+    learner = ARCHER([4.0, 0.3, 2.2], seed=2)
+    with pytest.raises(TypeError, match="tell_failure"):
+        learner.tell(learner.ask(), None)
+    assert learner.n_told == 0

@@ -200,12 +200,3 @@ def test_dfols_worker_thread_ends_when_the_learner_is_garbage_collected():
     gc.collect()
     worker.thread.join(timeout=5)
     assert not worker.thread.is_alive()
-
-
-def test_registry_builds_every_benchmark_learner():
-    from archer.experiments.registry import make_learner
-
-    for name in LEARNERS:
-        learner = make_learner(name, THETA0, 0, {})
-        assert learner.name == name
-        _close(learner)

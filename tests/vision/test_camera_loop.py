@@ -6,8 +6,8 @@ from typing import ClassVar
 import numpy as np
 
 from archer import ARCHER, ArcheryTask
-from archer.experiments.camera import run_camera_session
 from archer.learners.base import Learner
+from archer.runs.camera import run_camera_session
 
 
 def test_every_told_feedback_is_a_measurement_not_the_true_hit():
@@ -43,16 +43,17 @@ class _Scripted(Learner):
         return np.array(self.plan[min(self.n_told, len(self.plan) - 1)], float)
 
 
-def test_an_unmeasured_repeat_is_replaced_by_a_shot_around_the_best():
+def test_an_unmeasured_shot_is_told_as_a_failure_and_the_learner_chooses_the_next():
     task = ArcheryTask()
     on_face = [(4.0, 0.05, 2.7), (4.0, -0.05, 2.6), (4.0, 0.0, 2.8)]
     _Scripted.plan = [*on_face, (4.0, 2.0, 2.7)]  # the last: 1.1 m to the side, off the boss
     learner = _Scripted(task.theta0)
-    result = run_camera_session(task, learner, trials=6, seed=1)
+    result = run_camera_session(task, learner, trials=5, seed=1)
     assert [t.told for t in result.trials[:3]] == [True, True, True]
     assert not result.trials[3].told and "off the face" in result.trials[3].failure
-    assert result.trials[4].fallback  # the learner asked for the same unmeasured shot again
-    assert not np.allclose(result.trials[4].theta, (4.0, 2.0, 2.7))
+    assert learner.n_told == 3 and learner.counters["failed_trials"] == 2
+    np.testing.assert_array_equal(learner.failures, [(4.0, 2.0, 2.7)] * 2)
+    np.testing.assert_array_equal(result.trials[4].theta, (4.0, 2.0, 2.7))  # its own choice
 
 
 def test_same_seed_same_session():

@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import os
+import platform
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+if TYPE_CHECKING:
+    from archer.runs.sweep import SweepOutcome
 
 
 def ensure_writable_dir(path: Path) -> None:
@@ -39,3 +46,45 @@ def session_progress(label: str = "sessions", *, disable: bool = False) -> Progr
         transient=True,
         disable=disable,
     )
+
+
+def run_study(
+    config: dict[str, Any],
+    store: Path,
+    *,
+    jobs: int = -1,
+    resume: bool = True,
+    quiet: bool = False,
+    backend: str | None = None,
+    dask_scheduler: str | None = None,
+) -> SweepOutcome:
+    """Validate ``config``, run what ``store`` lacks with a progress bar, and say what was done.
+
+    ``jobs=1`` runs in this process (no worker start-up); otherwise local cores through loky,
+    or Dask when a scheduler is given.
+    """
+    from archer.runs.grid import parse_config
+    from archer.runs.sweep import sweep
+
+    cfg = parse_config(config, source=f"study {config.get('name')!r}")
+    if backend is None:
+        backend = "dask" if dask_scheduler is not None else "sequential" if jobs == 1 else "loky"
+    with session_progress(f"{escape(cfg.name)}", disable=quiet) as bar:
+        job = bar.add_task("sessions", total=None)
+        outcome = sweep(
+            cfg,
+            store,
+            resume=resume,
+            n_jobs=jobs,
+            backend=backend,
+            dask_scheduler=dask_scheduler,
+            progress=lambda done, total: bar.update(job, completed=done, total=total),
+        )
+    for name, extra in outcome.unavailable.items():
+        typer.echo(f'skipped {name}: its package is not installed (pip install "archer[{extra}]")')
+    return outcome
+
+
+def machine() -> str:
+    """The machine the numbers come from, for the reports."""
+    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}"

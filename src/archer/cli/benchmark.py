@@ -1,51 +1,38 @@
-"""``archer benchmark`` and ``archer n-sweep``: thin wrappers around :mod:`archer.benchmark`."""
+"""``archer benchmark`` and ``archer n-sweep``: the shipped studies run by the one engine."""
 
 from __future__ import annotations
 
-import platform
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
-from archer.cli._common import ensure_writable_dir, session_progress
+from archer.cli._common import ensure_writable_dir, machine, run_study
+
+QUICK_SESSIONS = 100
+LICENCE_NOTES = {
+    "dfols": 'DFO-LS is GPL-3.0-or-later, so it is an optional extra: pip install "archer[dfols]"',
+}
 
 
-def _machine() -> str:
-    import os
+def rows_table(rows: Sequence[Mapping[str, Any]], title: str) -> Table:
+    """Cell rows (:func:`archer.reporting.metrics.cell_row`) as a rich table."""
+    from archer.reporting.tables import TABLE_HEADS, TABLE_KEYS, format_cell
 
-    return (
-        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()}"
-    )
-
-
-def benchmark_tables(summary: dict[str, Any]) -> list[Table]:
-    """One rich table per scenario."""
-    from archer.benchmark.scenarios import SCENARIOS
-    from archer.reporting.benchmark import CHECKPOINTS, _cell
-
-    keys = [
-        "solved",
-        "median_first_hit",
-        "p90_first_hit",
-        "mean_first_hit",
-        *(f"mean_d@{k}" for k in CHECKPOINTS),
-        "wall_s",
-    ]
-    heads = ["solved", "median", "p90", "mean 1st", *(f"d@{k}" for k in CHECKPOINTS), "wall s"]
-    tables = []
-    for scenario in summary["config"]["scenarios"]:
-        table = Table(title=f"{scenario}: {SCENARIOS[scenario].description}")
-        table.add_column("learner")
-        for head in heads:
-            table.add_column(head, justify="right")
-        for r in summary["rows"]:
-            if r["scenario"] == scenario:
-                table.add_row(r["learner"], *(_cell(r[k], k) for k in keys))
-        tables.append(table)
-    return tables
+    table = Table(title=escape(title))
+    table.add_column("task", overflow="fold")
+    table.add_column("learner", overflow="fold")
+    for head in TABLE_HEADS:
+        table.add_column(head, justify="right")
+    for r in rows:
+        cells = [format_cell(r[k], k) for k in TABLE_KEYS]
+        table.add_row(escape(r["task"]), escape(r["learner"]), *cells)
+    table.caption = "first hit and distance: the noise-free outcome of the commanded θ"
+    return table
 
 
 def register(app: typer.Typer) -> None:
@@ -53,58 +40,49 @@ def register(app: typer.Typer) -> None:
 
     @app.command()
     def benchmark(
-        sessions: int = typer.Option(1000, help="Sessions per scenario × learner."),
-        quick: bool = typer.Option(False, "--quick", help="100 sessions (a few minutes)."),
-        out: Path = typer.Option(Path("archer-benchmark"), "--out", help="Output folder."),
+        sessions: int = typer.Option(1000, help="Sessions per task × learner."),
+        quick: bool = typer.Option(False, "--quick", help=f"{QUICK_SESSIONS} sessions."),
+        out: Path | None = typer.Option(
+            None, "--out", help="Output folder [default: archer-benchmark, or -quick]."
+        ),
         trials: int = typer.Option(60, help="Trials per session."),
         seed: int = typer.Option(0, help="Root seed of every session."),
-        jobs: int = typer.Option(-1, help="Parallel workers (-1: all cores)."),
-        scenario: list[str] = typer.Option(
-            None, "--scenario", help="Only this scenario (repeatable)."
-        ),
-        learner: list[str] = typer.Option(
-            None, "--learner", help="Only this learner (repeatable)."
-        ),
+        jobs: int = typer.Option(-1, "--jobs", "-j", help="Workers (-1: all cores)."),
+        task: list[str] = typer.Option(None, "--task", help="Only this task (repeatable)."),
+        learner: list[str] = typer.Option(None, "--learner", help="Only this learner (repeatable)."),
     ) -> None:
-        """Every learner on every scenario with the same seeds: tables and learning curves."""
-        from archer.benchmark.runner import QUICK_SESSIONS, BenchmarkConfig, run_benchmark
-        from archer.reporting.benchmark import summarise, write_figures, write_tables
+        """Every learner on every archery scenario with the same seeds: tables and curves."""
+        from archer.reporting.figures import plot_task_curves
+        from archer.reporting.metrics import CLIP, cell_row, load_cells
+        from archer.reporting.tables import write_tables
+        from archer.results.store import open_results
+        from archer.studies import load_study, select
+        from archer.tasks.presets import task_preset
 
-        options: dict[str, Any] = {
-            "sessions": QUICK_SESSIONS if quick else sessions,
-            "trials": trials,
-            "seed": seed,
-        }
-        if scenario:
-            options["scenarios"] = tuple(scenario)
-        if learner:
-            options["learners"] = tuple(learner)
-        config = BenchmarkConfig(**options)
-        ensure_writable_dir(out)
-        with session_progress() as bar:
-            job = bar.add_task("sessions", total=None)
-            store = run_benchmark(
-                config,
-                out,
-                n_jobs=jobs,
-                progress=lambda d, t: bar.update(job, completed=d, total=t),
-            )
-        store.set_meta("machine", _machine())
-        summary = summarise(store)
-        store.close()
-        paths = write_tables(summary, out) + write_figures(summary, out)
-        wide = Console(width=max(Console().width, 110))
-        for table in benchmark_tables(summary):
-            wide.print(table)
-        from archer.benchmark.learners import NOTES
-
-        for name in {r["learner"] for r in summary["rows"]} & set(NOTES):
-            typer.echo(f"{name}: {NOTES[name]}")
-        for name, extra in summary["skipped"].items():
-            typer.echo(
-                f'skipped {name}: its package is not installed (pip install "archer[{extra}]")'
-            )
-        typer.echo(f"wrote {out}/: " + " ".join(p.name for p in paths))
+        config = select(load_study("benchmark"), learners=learner or (), tasks=task or ())
+        config.update(seeds=QUICK_SESSIONS if quick else sessions, trials=trials, root_seed=seed)
+        folder = out or Path("archer-benchmark-quick" if quick else "archer-benchmark")
+        ensure_writable_dir(folder)
+        store = folder / "benchmark.sqlite"
+        run_study(config, store, jobs=jobs)
+        with open_results(store) as db:
+            cells = load_cells(db)
+        rows = [cell_row(c) for c in cells]
+        descriptions = {t["preset"]: task_preset(t["preset"]).description for t in config["tasks"]}
+        paths = write_tables(
+            rows, folder, "benchmark", descriptions, {"config": config, "machine": machine()}
+        )
+        for name in descriptions:
+            mine = [r for r in rows if r["task"] == name]
+            if mine:
+                path = folder / f"curves_{name}.png"
+                title = f"{name}: {descriptions[name]} ({mine[0]['sessions']} sessions)"
+                plot_task_curves(mine, path, title, cells[0].success_radius, CLIP)
+                paths.append(path)
+        Console(width=max(Console().width, 140)).print(rows_table(rows, f"benchmark: {store}"))
+        for name in sorted({r["learner"] for r in rows} & set(LICENCE_NOTES)):
+            typer.echo(f"{name}: {LICENCE_NOTES[name]}")
+        typer.echo(f"wrote {folder}/: benchmark.sqlite " + " ".join(p.name for p in paths))
 
     @app.command("n-sweep")
     def n_sweep(
@@ -112,24 +90,27 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(Path("archer-nsweep"), "--out", help="Output folder."),
         trials: int = typer.Option(60, help="Trials per session."),
         seed: int = typer.Option(0, help="Root seed of every session."),
-        jobs: int = typer.Option(-1, help="Parallel workers (-1: all cores)."),
+        jobs: int = typer.Option(-1, "--jobs", "-j", help="Workers (-1: all cores)."),
     ) -> None:
         """The paper's open question: ARCHER's N × observation noise × drag, and which N wins."""
-        from archer.benchmark.nsweep import NSweepConfig, run_nsweep, summarise_nsweep
-        from archer.reporting.nsweep import nsweep_markdown, write_nsweep
+        from archer.reporting.figures import plot_nsweep
+        from archer.reporting.metrics import load_cells
+        from archer.reporting.tables import nsweep_markdown, nsweep_summary
+        from archer.results.export import atomic_write, write_json
+        from archer.results.store import open_results
+        from archer.studies import load_study
 
-        config = NSweepConfig(sessions=sessions, trials=trials, seed=seed)
+        config = load_study("nsweep")
+        config.update(seeds=sessions, trials=trials, root_seed=seed)
         ensure_writable_dir(out)
-        with session_progress() as bar:
-            job = bar.add_task("sessions", total=None)
-            store = run_nsweep(
-                config,
-                out,
-                n_jobs=jobs,
-                progress=lambda done, total: bar.update(job, completed=done, total=total),
-            )
-        summary = summarise_nsweep(store)
-        store.close()
-        paths = write_nsweep(summary, out)
+        store = out / "nsweep.sqlite"
+        run_study(config, store, jobs=jobs)
+        with open_results(store) as db:
+            summary = nsweep_summary(load_cells(db))
+        summary["machine"] = machine()
+        write_json(out / "nsweep.json", summary)
+        with atomic_write(out / "nsweep.md") as handle:
+            handle.write(nsweep_markdown(summary))
+        plot_nsweep(summary, out / "nsweep.png")
         typer.echo(nsweep_markdown(summary))
-        typer.echo(f"wrote {out}/: " + " ".join(p.name for p in paths))
+        typer.echo(f"wrote {out}/: nsweep.sqlite nsweep.json nsweep.md nsweep.png")

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from archer.cli._common import ensure_writable_dir, session_progress
+from archer.cli._common import ensure_writable_dir, run_study
 
 
 def summary_table(summary: dict[str, Any]) -> Table:
@@ -64,15 +64,28 @@ def register(app: typer.Typer) -> None:
         sessions: int = typer.Option(40, help="Sessions per learner (paper: 40)."),
         trials: int = typer.Option(60, help="Trials per session (paper: 60)."),
         seed: int = typer.Option(0, help="Root seed of every session's random stream."),
+        jobs: int = typer.Option(1, "--jobs", "-j", help="Workers (1: this process; -1: all cores)."),
     ) -> None:
         """Reproduce the paper's simulation: fig2.png, fig3.png, trials.csv, summary.json."""
-        from archer.experiments.reproduce import LEARNERS, ReproduceConfig
-        from archer.experiments.reproduce import reproduce as run
+        from archer.reporting.paper import write_paper_outputs
+        from archer.results.store import open_results
+        from archer.studies import load_study
+        from archer.tasks import ArcheryTask, make_task
 
-        config = ReproduceConfig(sessions=sessions, trials=trials, seed=seed)
+        config = load_study("paper")
+        config.update(seeds=sessions, trials=trials, root_seed=seed)
         ensure_writable_dir(out)
-        with session_progress() as bar:
-            job = bar.add_task("sessions", total=sessions * len(LEARNERS))
-            summary = run(out, config, progress=lambda: bar.advance(job))
+        store = out / "paper.sqlite"
+        run_study(config, store, jobs=jobs)
+        task = make_task("paper")
+        assert isinstance(task, ArcheryTask)
+        geometry = {
+            "distance": task.distance,
+            "face_radius": task.face_radius,
+            "success_radius": task.success_radius,
+            "target_height": task.target_height,
+        }
+        with open_results(store) as db:
+            summary = write_paper_outputs(db, out, task.trajectory, geometry)
         Console(width=max(Console().width, 100)).print(summary_table(summary))
-        typer.echo(f"wrote {out}/: fig2.png fig3.png trials.csv summary.json")
+        typer.echo(f"wrote {out}/: paper.sqlite fig2.png fig3.png trials.csv summary.json")

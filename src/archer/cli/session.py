@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperCommand
 
-from archer.experiments.journal import Session, session_path
+from archer.results.journal import Session, session_path
 
 
 class _OneLineErrors(TyperCommand):

@@ -189,7 +189,7 @@ def demo_cmd(
 ) -> None:
     """A whole ARCHER session where every feedback is measured in a rendered photo."""
     from archer import ARCHER, ArcheryTask
-    from archer.experiments.camera import run_camera_session
+    from archer.runs.camera import run_camera_session
     from archer.vision.colour import ColourModel
 
     task = ArcheryTask()
@@ -208,9 +208,7 @@ def demo_cmd(
         true = "never arrived" if shot.true_hit is None else _pair(shot.true_hit)
         seen = "-" if shot.detected is None else _pair(shot.detected)
         conf = "-" if shot.confidence is None else f"{shot.confidence:.2f}"
-        note = ("fallback shot; " if shot.fallback else "") + (
-            f"not told: {shot.failure}" if shot.failure else "told"
-        )
+        note = f"failed: {shot.failure}" if shot.failure else "told"
         typer.echo(f"{k:>4}  {true:>18}  {seen:>18}  {conf:>4}  {note}")
     first = result.first_hit(stop_within)
     errors = result.measurement_errors

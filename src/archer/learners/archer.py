@@ -7,21 +7,27 @@ Readable top to bottom:
    return of Eq. 1) and keep the N best; r₁ is the closest.
 3. Express r_{1,T} = r_T − r₁ as a combination of r_{1,i} = r_i − r₁ (Eq. 5), Ŵ = r_{1,T} U†,
    and transfer the weights to parameter space (Eq. 6): θ_new = θ₁ + Ŵ Θ, Θ rows θ_i − θ₁.
-4. Tie-break (paper-spec §3.2/§7, [ours]): in a noise-free simulator a prediction that does
-   worse than the N-th best leaves the best-N set unchanged, and the rule would repeat it forever.
-   If θ_new lies within ``tie_tolerance`` of a past trial, try θ₁ + c‖r₁ − r_T‖·N(0, I) instead
-   (c = ``tie_break_scale``, 1 by default),
-   and count the event in ``counters["tie_breaks"]``.
+4. Tie-break [ours]: in a noise-free simulator a prediction that does worse than the N-th best
+   leaves the best-N set unchanged, and the rule would repeat it forever. If θ_new lies within
+   ``tie_tolerance`` of a past trial (or of a failed one, :meth:`Learner.tell_failure`), try
+   θ₁ + c‖r₁ − r_T‖·N(0, I) instead (c = ``tie_break_scale``, 1 by default), and count the event
+   in ``counters["tie_breaks"]``.
+
+:meth:`ARCHER.run_batch` runs many sessions of this rule in one numpy loop, bit for bit as many
+learners would.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from archer._validation import Array, at_least, positive
+from archer._validation import Array, SeedLike, at_least, positive
+from archer.learners._batch import Batch, BatchEvaluate, BatchTrials, insert_sorted
 from archer.learners.base import Learner
 
 
@@ -57,23 +63,25 @@ def archer_step(
 
 @dataclass(frozen=True)
 class ARCHERConfig:
-    """ARCHER's hyper-parameters; defaults reproduce the paper (paper-spec §7).
+    """ARCHER's hyper-parameters; the defaults reproduce the paper's simulation.
 
     Attributes:
         n_best: N, trials in the regression; 3 in simulation and on the robot [CE §3.2].
         warmup: trials drawn with large exploratory noise before the first regression; 3
             ("the first 3 trials of ARCHER", [CE Fig. 3 caption]); at least 2, since a
             regression needs two points.
-        warmup_std: std of that noise per component, θ's units; 0.5 m/s [ours, paper-spec §7].
-        clean_first_trial: if true, trial 1 is θ₀ itself (paper-spec §8.5); off by default,
-            the literal reading has all three warm-up trials noisy.
+        warmup_std: std of that noise per component, θ's units; 0.5 m/s [ours]: the paper gives
+            no value, and 0.5 m/s spreads the first hits over about the 0.5 m face.
+        clean_first_trial: if true, trial 1 is θ₀ itself; off by default, since the paper's
+            caption has all three first trials noisy.
         ridge: λ of the ridge form (footnote 1 of [CE]); 0 is the published pinv.
         rcond: pseudoinverse cut-off [ours].
-        tie_break: apply the tie-break of paper-spec §7 (needed in a noise-free simulator).
+        tie_break: apply the tie-break of the module docstring (needed in a noise-free
+            simulator).
         tie_tolerance: distance to a past θ under which a proposal counts as a repeat.
         tie_break_scale: θ units per feedback unit of the tie-break radius; 1 for the
             velocity θ (m/s per metre of miss); 1/k in hand-vector mode, where θ is k times
-            smaller (paper-spec §1.5) [ours].
+            smaller [ours].
     """
 
     n_best: int = 3
@@ -135,5 +143,71 @@ class ARCHER(Learner):
         return super()._propose_batch(n)
 
     def _repeats_a_trial(self, theta: Array) -> bool:
-        gaps = np.linalg.norm(np.array(self._thetas) - theta, axis=1)
+        gaps = np.linalg.norm(np.array(self._thetas + self._failures) - theta, axis=1)
         return bool(np.min(gaps) <= self.config.tie_tolerance)
+
+    @classmethod
+    def run_batch(
+        cls,
+        evaluate: BatchEvaluate,
+        theta0: ArrayLike,
+        seeds: Sequence[SeedLike],
+        trials: int = 60,
+        *,
+        target: ArrayLike | None = None,
+        stop_within: float | None = None,
+        **options: Any,
+    ) -> BatchTrials:
+        """Run ``len(seeds)`` sessions at once; session i is bit for bit the session of
+        ``ARCHER(theta0, target, seed=seeds[i], **options)`` run alone (``run_session``).
+
+        The same algorithm as :meth:`_propose`, for all sessions in one numpy step per trial:
+        the warm-up draws, the N best trials by distance (kept sorted incrementally, ties by
+        trial order), :func:`archer_step` over a leading batch axis, and the tie-break.
+
+        Args:
+            evaluate: ``evaluate(rows, thetas) -> (feedback, reached)`` for the sessions
+                ``rows`` (:mod:`archer.learners._batch`).
+            theta0: the common start.
+            seeds: one seed per session.
+            trials: the budget of each session.
+            target: r_T; default zeros.
+            stop_within: a session stops at its first trial closer than this to the target.
+            **options: :class:`ARCHERConfig` fields.
+        """
+        cfg = ARCHERConfig(**options)
+        batch = Batch(evaluate, theta0, seeds, trials, target, stop_within)
+        k, width = batch.size, cfg.n_best
+        order = np.zeros((k, width), dtype=int)
+        keys = np.full((k, width), np.inf)
+        for n in range(trials):
+            rows = batch.active
+            if rows.size == 0:
+                break
+            if n < cfg.warmup:
+                if n == 0 and cfg.clean_first_trial:
+                    theta = np.tile(batch.theta0, (rows.size, 1))
+                else:
+                    theta = batch.theta0 + cfg.warmup_std * batch.normal(rows)
+            else:
+                assert batch.target is not None
+                best = order[rows, : min(n, width)]
+                top_thetas = batch.thetas[rows[:, None], best]
+                top_feedback = batch.feedback[rows[:, None], best]
+                theta = archer_step(top_thetas, top_feedback, batch.target, cfg.ridge, cfg.rcond)
+                if cfg.tie_break:
+                    past = batch.thetas[:, :n] if rows.size == k else batch.thetas[rows, :n]
+                    diff = past - theta[:, None, :]
+                    # min ‖θ_i − θ_new‖ as the learner's norm: √ of the least Σ diff² (√ is monotone)
+                    gap = np.sqrt(np.add.reduce(diff * diff, axis=-1).min(axis=1))
+                    tied = np.flatnonzero(gap <= cfg.tie_tolerance)
+                    if tied.size:
+                        batch.fire("tie_breaks", rows[tied], n)
+                        radius = cfg.tie_break_scale * batch.dist[rows[tied], best[tied, 0]]
+                        noise = batch.normal(rows[tied])
+                        theta[tied] = top_thetas[tied, 0] + radius[:, None] * noise
+            dist = batch.tell(n, rows, theta)
+            sub_order, sub_keys = order[rows], keys[rows]
+            insert_sorted(sub_order, sub_keys, n, dist)
+            order[rows], keys[rows] = sub_order, sub_keys
+        return batch.result()

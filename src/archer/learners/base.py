@@ -16,7 +16,7 @@ from typing import Any, ClassVar, NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, SeedLike, as_rng, vector
+from archer._validation import Array, SeedLike, brief, as_rng, vector
 
 RewardFn = Callable[[Array, Array], float]
 """``reward(feedback, target) -> float``; larger is better."""
@@ -77,6 +77,7 @@ class Learner(ABC):
         self._thetas: list[Array] = []
         self._feedback: list[Array] = []
         self._distances: list[float] = []
+        self._failures: list[Array] = []
         self.counters: dict[str, int] = {}
 
     # ------------------------------------------------------------------ the contract
@@ -91,6 +92,10 @@ class Learner(ABC):
     def tell(self, theta: ArrayLike, feedback: ArrayLike) -> None:
         """Record that ``theta`` produced ``feedback`` (a vector of the target's size)."""
         theta_arr = vector(theta, "theta", size=self.theta0.size)
+        if feedback is None:
+            raise TypeError(
+                "feedback is None; for a trial that gave no feedback call tell_failure(theta)"
+            )
         fb = vector(feedback, "feedback")
         if self.target is None:
             self.target = np.zeros_like(fb)
@@ -98,10 +103,32 @@ class Learner(ABC):
             raise ValueError(
                 f"feedback has {fb.size} components but the target has {self.target.size}: {fb}"
             )
+        distance = float(np.linalg.norm(fb - self.target))
+        if not np.isfinite(distance):
+            raise ValueError(
+                f"feedback {brief(fb)} is too large: its distance to the target overflows"
+            )
         self._thetas.append(theta_arr.copy())
         self._feedback.append(fb.copy())
-        self._distances.append(float(np.linalg.norm(fb - self.target)))
+        self._distances.append(distance)
         self._observe(theta_arr, fb)
+
+    def tell_failure(self, theta: ArrayLike) -> None:
+        """Record that ``theta`` gave no usable feedback (the system failed, the hit was not seen).
+
+        The trial is counted (``counters["failed_trials"]``) and kept in :attr:`failures`, but no
+        feedback enters the learner's model. A learner that would propose the same θ again
+        moves away from it instead (ARCHER's tie-break treats a failed θ as a repeat).
+        """
+        theta_arr = vector(theta, "theta", size=self.theta0.size)
+        self._failures.append(theta_arr.copy())
+        self._count("failed_trials")
+        self._observe_failure(theta_arr)
+
+    @property
+    def failures(self) -> Array:
+        """The θ of every failed trial, in order, shape ``(k, d)``."""
+        return np.array(self._failures).reshape(-1, self.theta0.size)
 
     @property
     def best(self) -> Best | None:
@@ -137,6 +164,7 @@ class Learner(ABC):
             "target": None if self.target is None else self.target.tolist(),
             "thetas": [t.tolist() for t in self._thetas],
             "feedback": [f.tolist() for f in self._feedback],
+            "failures": [t.tolist() for t in self._failures],
             "counters": dict(self.counters),
             "rng": self.rng.bit_generator.state,
             "extra": self._extra_state(),
@@ -150,7 +178,7 @@ class Learner(ABC):
         """
         if state.get("learner") != cls.name:
             raise ValueError(f"state is for learner {state.get('learner')!r}, not {cls.name!r}")
-        config = cls.Config(**_tuples(state["config"]))
+        config = cls.Config(**frozen_fields(state["config"]))
         learner = cls(state["theta0"], state["target"], config=config, **kwargs)
         rng_state = state["rng"]
         bit_generator = getattr(np.random, rng_state["bit_generator"])()
@@ -162,6 +190,7 @@ class Learner(ABC):
             learner._thetas.append(np.array(theta, dtype=float))
             learner._feedback.append(fb_arr)
             learner._distances.append(float(np.linalg.norm(fb_arr - target)))
+        learner._failures = [np.array(t, dtype=float) for t in state.get("failures", [])]
         learner.counters = dict(state["counters"])
         learner._load_extra_state(state["extra"])
         return learner
@@ -176,6 +205,9 @@ class Learner(ABC):
 
     def _observe(self, theta: Array, feedback: Array) -> None:  # noqa: B027 - optional hook
         """Update internal state after a trial (default: nothing beyond the history)."""
+
+    def _observe_failure(self, theta: Array) -> None:  # noqa: B027 - optional hook
+        """Update internal state after a failed trial (default: nothing)."""
 
     def _extra_state(self) -> dict[str, Any]:
         return {}
@@ -218,6 +250,6 @@ class ScalarLearner(Learner):
         return value
 
 
-def _tuples(config: dict[str, Any]) -> dict[str, Any]:
+def frozen_fields(config: dict[str, Any]) -> dict[str, Any]:
     """JSON turns tuples into lists; frozen configs want tuples back."""
     return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}

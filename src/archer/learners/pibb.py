@@ -1,4 +1,4 @@
-"""PI-BB: black-box Path Integral Policy Improvement (Stulp & Sigaud, ICML 2012; paper-spec §4).
+"""PI-BB: black-box Path Integral Policy Improvement (Stulp & Sigaud, ICML 2012).
 
 Readable top to bottom (after ``dmpbbo/bbo/updaters.py``):
 
@@ -36,12 +36,12 @@ def pibb_weights(costs: Array, eliteness: float) -> Array:
 
 @dataclass(frozen=True)
 class PIBBConfig:
-    """PI-BB hyper-parameters (defaults: paper-spec §4 / dmpbbo).
+    """PI-BB hyper-parameters (defaults: Stulp & Sigaud 2012 and their ``dmpbbo`` code).
 
     Attributes:
         exploration_std: initial std of N(μ, Σ) per component, θ units; the benchmark's common
             exploration scale 0.5.
-        batch: K, trials per update (10, paper-spec §4).
+        batch: K, trials per update (10, as in Stulp & Sigaud's experiments).
         eliteness: h (10, Stulp & Sigaud).
         decay: γ, the exploration std is multiplied by it after each update (0.8, dmpbbo).
     """

@@ -1,17 +1,22 @@
 """PoWER: Policy learning by Weighting Exploration with the Returns [CE §3.1, Eqs. 2–4].
 
-Readable top to bottom (paper-spec §2.4):
+Readable top to bottom:
 
 1. Each trial explores around the current mean: θ_k = θ̄ + s ⊙ ξ, ξ ~ N(0, I).
 2. Its vector feedback is reduced to a scalar return, by default R = exp(−‖r − r_T‖) [CE Eq. 1].
 3. The importance sampler keeps the σ best trials of the whole history [CE Eqs. 3–4], and the
    mean moves to θ̄ ← θ̄ + Σ (θ_k − θ̄) R_k / Σ R_k over them [CE Eq. 2].
 4. Optionally the exploration variance is re-estimated from the best trials with Kober's rule
-   s² = Σ R (θ_k − θ̄)² / Σ R, clipped to [0.1, 10] × s₀² (paper-spec §2.3). Off by default.
+   s² = Σ R (θ_k − θ̄)² / Σ R, clipped to [0.1, 10] × s₀² (Kober & Peters' sample code). Off by
+   default.
+
+:meth:`PoWER.run_batch` runs many sessions of this rule in one numpy loop, bit for bit as many
+learners would.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -19,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
+from archer.learners._batch import Batch, BatchEvaluate, BatchTrials, insert_sorted
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 
 
@@ -27,7 +33,7 @@ def power_update(mean: Array, thetas: Array, returns: Array, n_best: int) -> Arr
 
     θ_{n+1} = θ_n + ⟨(θ_k − θ_n) R_k⟩_w / ⟨R_k⟩_w, where ⟨·⟩_w sums over the ``n_best`` (σ)
     trials with the highest returns among all past trials. θ_n cancels, so the result is the
-    return-weighted centroid of those trials (paper-spec §2.1).
+    return-weighted centroid of those trials.
 
     Args:
         mean: current mean θ_n, shape ``(d,)``.
@@ -53,12 +59,13 @@ def kober_variance(mean: Array, thetas: Array, returns: Array, n_best: int) -> A
 
 @dataclass(frozen=True)
 class PoWERConfig:
-    """PoWER's hyper-parameters, as calibrated in paper-spec §6–7 ([CE] gives none).
+    """PoWER's hyper-parameters; [CE] gives none, so they are calibrated on the paper's task.
 
     Attributes:
         n_best: σ, the number of best past trials the importance sampler reuses; 4 [ours]
-            (Kober's sample code uses 10, which is slower here: paper-spec §6).
-        exploration_std: s, the constant exploration std per component; 0.15 m/s [ours].
+            (Kober's sample code uses 10, which learns more slowly on the archery task).
+        exploration_std: s, the constant exploration std per component; 0.15 m/s [ours], the
+            value with the fewest trials to the first hit on the paper's task.
         adapt_variance: re-estimate s from the best trials (Kober's rule); off by default.
         variance_best: how many best trials the variance estimate uses; 100 (Kober's sample).
         variance_clip: bounds on the adapted variance relative to s₀²; (0.1, 10) (Kober's sample).
@@ -132,3 +139,64 @@ class PoWER(ScalarLearner):
         self.mean = np.array(extra["mean"], dtype=float)
         self.std = np.array(extra["std"], dtype=float)
         self._returns = [float(r) for r in extra["returns"]]
+
+    @classmethod
+    def run_batch(
+        cls,
+        evaluate: BatchEvaluate,
+        theta0: ArrayLike,
+        seeds: Sequence[SeedLike],
+        trials: int = 60,
+        *,
+        target: ArrayLike | None = None,
+        stop_within: float | None = None,
+        **options: Any,
+    ) -> BatchTrials:
+        """Run ``len(seeds)`` sessions at once; session i is bit for bit the session of
+        ``PoWER(theta0, target, seed=seeds[i], **options)`` (default return exp(−d)) run alone.
+
+        The same algorithm as :meth:`_propose` / :meth:`_observe` for all sessions in one numpy
+        step per trial: θ_k = θ̄ + s ⊙ ξ, the σ best returns of the whole history (kept sorted
+        incrementally) and the return-weighted mean of [CE Eqs. 2–4]; with ``adapt_variance``
+        also Kober's variance over the ``variance_best`` best trials. Arguments as
+        :meth:`archer.learners.ARCHER.run_batch`; ``options`` are :class:`PoWERConfig` fields.
+        """
+        cfg = PoWERConfig(**options)
+        batch = Batch(evaluate, theta0, seeds, trials, target, stop_within)
+        k, d = batch.size, batch.theta0.size
+        mean = np.tile(batch.theta0, (k, 1))
+        std = np.full((k, d), cfg.exploration_std)
+        returns = np.zeros((k, trials))
+        order = np.zeros((k, cfg.n_best), dtype=int)
+        keys = np.full((k, cfg.n_best), np.inf)
+        for n in range(trials):
+            rows = batch.active
+            if rows.size == 0:
+                break
+            theta = mean[rows] + std[rows] * batch.normal(rows)
+            dist = batch.tell(n, rows, theta)
+            value = np.exp(-dist)
+            if not np.all(value > 0):  # as _observe: the returns must stay positive
+                raise ValueError(
+                    f"reward must return a finite positive number, got {value.min()!r}"
+                )
+            returns[rows, n] = value
+            sub_order, sub_keys = order[rows], keys[rows]
+            insert_sorted(sub_order, sub_keys, n, -value)
+            order[rows], keys[rows] = sub_order, sub_keys
+            top = sub_order[:, : min(n + 1, cfg.n_best)]
+            old_mean = mean[rows]
+            weights = returns[rows[:, None], top]
+            diff = batch.thetas[rows[:, None], top] - old_mean[:, None, :]
+            step = (weights[:, None, :] @ diff)[:, 0, :] / weights.sum(axis=1)[:, None]
+            mean[rows] = old_mean + step
+            if cfg.adapt_variance:
+                every = np.argsort(-returns[rows, : n + 1], axis=1, kind="stable")
+                top = every[:, : cfg.variance_best]
+                weights = returns[rows[:, None], top]
+                sq = (batch.thetas[rows[:, None], top] - old_mean[:, None, :]) ** 2
+                var = (weights[:, None, :] @ sq)[:, 0, :] / weights.sum(axis=1)[:, None]
+                s0_sq = cfg.exploration_std**2
+                low, high = cfg.variance_clip
+                std[rows] = np.sqrt(np.clip(var, low * s0_sq, high * s0_sq))
+        return batch.result()

@@ -1,10 +1,10 @@
 """The paper's simulated archery task: a ballistic arrow aimed at a target plane.
 
-Frame (paper-spec §1.5): x forward towards the target, y lateral, z up; the arrow leaves the
+Frame: x forward towards the target, y lateral, z up; the arrow leaves the
 origin with velocity θ = (v_x, v_y, v_z) m/s. The target face lies in the plane x = D with its
 centre at (D, 0, h). There is no drag and no wind [CE §4.1, "a simple ballistic trajectory"].
 
-Closed form (paper-spec §1.5):
+Closed form (no drag, launch at the origin):
 
     t* = D / v_x,        r = (v_y t*,  v_z t* − ½ g t*² − h),        d = ‖r‖
 
@@ -30,7 +30,7 @@ __all__ = ["DEFAULT_THETA0", "ArcheryTask", "ballistic_hit"]
 def ballistic_hit(
     velocity: Array, distance: float, gravity: float, height: float = 0.0
 ) -> tuple[Array, Array]:
-    """Hit point of drag-free shots on the plane x = ``distance`` (paper-spec §1.5).
+    """Hit point of drag-free shots on the plane x = ``distance``.
 
     Args:
         velocity: launch velocities, shape ``(..., 3)``; every ``v_x`` must be positive.
@@ -51,7 +51,7 @@ def ballistic_hit(
 
 @dataclass(frozen=True)
 class ArcheryTask(ArcheryGeometry):
-    """The simulated archery task of [CE §4.1], with the defaults of paper-spec §7.
+    """The simulated archery task of [CE §4.1].
 
     The fields (distance, gravity, target height, face, success radius, the finite miss
     penalty and the optional hand-vector gain), their checks, ``theta0``, ``velocity()`` and the

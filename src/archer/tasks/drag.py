@@ -1,6 +1,6 @@
 """Archery with quadratic air drag and wind, integrated for a whole batch of shots at once.
 
-Equation of motion (paper-spec §5.4, after [CE §3.2] "air friction, wind velocity"):
+Equation of motion, after the nonlinearities [CE §3.2] names ("air friction, wind velocity"):
 
     a = −g ẑ − k ‖v − w‖ (v − w)
 
@@ -39,7 +39,7 @@ Mask = NDArray[np.bool_]
 
 
 def drag_acceleration(velocity: Vec3, drag: float, wind: Array, gravity: float) -> Vec3:
-    """a = −g ẑ − k ‖v − w‖ (v − w), component-wise on arrays (paper-spec §5.4)."""
+    """a = −g ẑ − k ‖v − w‖ (v − w), component-wise on arrays (quadratic drag in the wind)."""
     rx, ry, rz = velocity[0] - wind[0], velocity[1] - wind[1], velocity[2] - wind[2]
     c = -drag * np.sqrt(rx * rx + ry * ry + rz * rz)
     return c * rx, c * ry, c * rz - gravity
@@ -187,17 +187,16 @@ def reference_hit(
 
 @dataclass(frozen=True)
 class DragArcheryTask(ArcheryGeometry):
-    """The archery task with quadratic air drag and wind (paper-spec §5.4).
+    """The archery task with quadratic air drag and wind (module docstring).
 
     The geometry fields (``distance``, ``gravity``, ``target_height``, ``face_diameter``,
     ``success_radius``, ``min_forward_speed``, ``miss_feedback``, ``hand_gain``), ``theta0`` and
     ``velocity()`` are those of :class:`~archer.tasks.archery.ArcheryTask`.
 
     Attributes:
-        drag: k = k_d/m, per metre; 0.03 is the middle of paper-spec §5.4's suggested
-            0.01–0.05 /m.
-        wind: wind velocity (x, y, z), m/s; (0, 1.5, 0) is a lateral wind inside paper-spec
-            §5.4's suggested 0–2 m/s.
+        drag: k = k_d/m, per metre; 0.03 [ours], the middle of 0.01–0.05 /m, the range of
+            light arrows.
+        wind: wind velocity (x, y, z), m/s; (0, 1.5, 0) [ours] is a light lateral breeze.
         steps: RK4 steps per nominal flight time (module docstring; 20 gives < 1 µm error).
         max_flight_steps: a shot still short of the plane after this many steps never reaches it.
     """

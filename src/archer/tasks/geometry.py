@@ -1,6 +1,6 @@
 """What every archery task shares: the target plane, the launch frame and the checks on θ.
 
-Frame (paper-spec §1.5): x forward towards the target, y lateral, z up; the arrow leaves the
+Frame: x forward towards the target, y lateral, z up; the arrow leaves the
 origin with velocity θ = (v_x, v_y, v_z) m/s (or k·θ in the hand-vector mode). The target face
 lies in the plane x = D with its centre at (D, 0, h). :class:`ArcheryTask` (no air) and
 :class:`~archer.tasks.drag.DragArcheryTask` (quadratic drag and wind) differ only in the flight.
@@ -15,12 +15,15 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, finite_array, positive, vector
 
-DEFAULT_THETA0 = (4.0, 0.3, 2.2)  # m/s; a 0.32 m miss (paper-spec §7, [ours])
+DEFAULT_THETA0 = (4.0, 0.3, 2.2)  # m/s; misses the default target by 0.32 m [ours]
 
 
 @dataclass(frozen=True)
 class ArcheryGeometry:
-    """Target geometry and launch parameterisation, with the defaults of paper-spec §7.
+    """Target geometry, launch parameterisation and start θ₀.
+
+    The paper gives no numbers for its simulation; the defaults take the real setup's 2.2 m and
+    0.5 m face [CE Fig. 4] and a start that misses by about 0.3 m [ours].
 
     Attributes:
         distance: D, metres from the launch point to the target plane (real setup: 2.2 m,
@@ -33,9 +36,11 @@ class ArcheryGeometry:
         min_forward_speed: shots with a forward speed at or below this never reach the plane.
         miss_feedback: the finite penalty feedback of a shot that never reaches the plane.
         hand_gain: ``None`` (default) for θ = launch velocity [CE §3.1]. A number k switches to
-            the hand-vector parameterisation of paper-spec §1.5: θ = p_bow − p_string in metres
+            the robot's hand-vector parameterisation [CE §3.2]: θ = p_bow − p_string in metres
             and the launch velocity is k·θ (direction from the hands, speed proportional to the
-            draw). The learning problem is the same up to the linear scale k.
+            draw) [ours]. The learning problem is the same up to the linear scale k.
+        start: θ₀, the start every learner gets; ``None`` for (4.0, 0.3, 2.2) m/s (divided by
+            k in hand-vector mode).
     """
 
     distance: float = 2.2
@@ -46,6 +51,7 @@ class ArcheryGeometry:
     min_forward_speed: float = 0.05
     miss_feedback: tuple[float, float] = (0.0, -10.0)
     hand_gain: float | None = None
+    start: tuple[float, float, float] | None = None
     theta0: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -58,7 +64,11 @@ class ArcheryGeometry:
         vector(self.miss_feedback, "miss_feedback", size=2)
         if self.hand_gain is not None:
             positive(self.hand_gain, "hand_gain")
-        theta0 = np.array(DEFAULT_THETA0) / (self.hand_gain or 1.0)
+        if self.start is None:
+            theta0 = np.array(DEFAULT_THETA0) / (self.hand_gain or 1.0)
+        else:
+            theta0 = vector(self.start, "start", size=3).copy()
+            object.__setattr__(self, "start", tuple(float(v) for v in theta0))
         theta0.setflags(write=False)
         object.__setattr__(self, "theta0", theta0)
 

@@ -1,7 +1,7 @@
 """Noise wrappers that work around any task: observation noise, control noise, bow variability.
 
 [CE §4.2] names the reasons the real robot needed more trials than the simulation: measurement
-uncertainties, robot control errors and physical bow variability (paper-spec §5.4). Each is a
+uncertainties, robot control errors and physical bow variability. Each is a
 wrapper around anything with ``evaluate(theta) -> Outcome``; they nest, e.g.
 ``ObservationNoise(ControlNoise(ArcheryTask(), 0.02, seed=1), 0.005, seed=2)``.
 
@@ -12,6 +12,7 @@ wrapper around anything with ``evaluate(theta) -> Outcome``; they nest, e.g.
 
 ε ~ N(0, I) is drawn from the wrapper's own ``numpy.random.Generator`` (give it the session's
 stream): one draw per row, so a batch of k θ draws exactly what k single calls would.
+:func:`with_noise` is the one way archer stacks them (task presets, sweeps, the robot preset).
 :meth:`noiseless` gives the noise-free outcome of the *commanded* θ through the whole chain,
 which is what a benchmark judges success on.
 """
@@ -95,7 +96,7 @@ class NoiseWrapper(ABC):
 
 
 class ObservationNoise(NoiseWrapper):
-    """Feedback observed with Gaussian error: r̃ = r + σ_r ε (paper-spec §5.4, "measurement").
+    """Feedback observed with Gaussian error: r̃ = r + σ_r ε ("measurement uncertainties", [CE §4.2]).
 
     A shot that never reached the target keeps its penalty feedback unchanged (the noise is still
     drawn, so the stream does not depend on which shots reach).
@@ -136,7 +137,7 @@ class ExecutionNoise(NoiseWrapper):
 
 
 class ControlNoise(ExecutionNoise):
-    """The executed θ is θ + σ_θ ε (paper-spec §5.4, "robot control errors").
+    """The executed θ is θ + σ_θ ε ("robot control errors", [CE §4.2]).
 
     Args:
         task: the wrapped task.
@@ -155,7 +156,7 @@ class ControlNoise(ExecutionNoise):
 
 
 class BowVariability(ExecutionNoise):
-    """Per-shot bow gain: the executed θ is g·θ, g = exp(σ_g ε) (paper-spec §5.4, "bow").
+    """Per-shot bow gain: the executed θ is g·θ, g = exp(σ_g ε) ("physical bow variability", [CE §4.2]).
 
     The gain scales the launch velocity (in both θ modes), so the speed varies by about σ_g
     relative from shot to shot and the direction stays; the log-normal form [ours] keeps g > 0.
@@ -175,6 +176,60 @@ class BowVariability(ExecutionNoise):
         arr = finite_array(theta, "theta")
         gain = np.exp(self.gain_std * self._normal(arr.shape[:-1]))
         return arr * np.asarray(gain)[..., None]
+
+
+NOISE_OPTIONS = ("observation_std", "control_std", "gain_std")
+"""The noise levels :func:`with_noise` takes, as task presets and sweep configs name them."""
+
+
+def with_noise(
+    task: Task,
+    seed: SeedLike,
+    *,
+    observation_std: float = 0.0,
+    control_std: float = 0.0,
+    gain_std: float = 0.0,
+) -> Task:
+    """Wrap ``task`` in the noise wrappers whose level is not zero.
+
+    The order is physical: the bow gain (:class:`BowVariability`, innermost) and the control
+    error (:class:`ControlNoise`) act on θ, then the feedback is observed with noise
+    (:class:`ObservationNoise`, outermost). With a ``SeedSequence`` (or an int) as ``seed``,
+    each wrapper draws from its own child (children 0, 1, 2 in that order), so adding one kind
+    of noise leaves the others' draws alone; a ``Generator`` is shared by all of them.
+    """
+    levels = {
+        "observation_std": noise_level(observation_std, "observation_std"),
+        "control_std": noise_level(control_std, "control_std"),
+        "gain_std": noise_level(gain_std, "gain_std"),
+    }
+    streams = _streams(seed)
+    if levels["gain_std"]:
+        task = BowVariability(task, levels["gain_std"], seed=streams[0])
+    if levels["control_std"]:
+        task = ControlNoise(task, levels["control_std"], seed=streams[1])
+    if levels["observation_std"]:
+        task = ObservationNoise(task, levels["observation_std"], seed=streams[2])
+    return task
+
+
+def _streams(seed: SeedLike) -> list[Any]:
+    """Three streams for :func:`with_noise`: children of a ``SeedSequence``, or one Generator."""
+    if isinstance(seed, np.random.Generator):
+        return [seed, seed, seed]
+    if isinstance(seed, np.random.SeedSequence):
+        base = seed
+    else:
+        as_rng(seed)  # checks the seed
+        base = np.random.SeedSequence(seed)
+    return [np.random.SeedSequence(base.entropy, spawn_key=(*base.spawn_key, i)) for i in range(3)]
+
+
+def core_task(task: Task) -> Task:
+    """The task inside every noise wrapper of ``task``."""
+    while isinstance(task, NoiseWrapper):
+        task = task.task
+    return task
 
 
 def evaluate_each(tasks: Sequence[Task], thetas: Array) -> Outcome:

@@ -2,8 +2,9 @@
 
 The paper's robot needed about 10 trials where the simulation needed 5, "due to bow
 variability, measurement uncertainty and control errors" [CE §4.2]. This preset adds exactly
-those three to the hand-vector parameterisation (paper-spec §1.5), with the noise wrappers of
-:mod:`archer.tasks.noise`, in the order they act on a shot:
+those three to the hand-vector parameterisation (θ = the bow hand relative to the string hand,
+launch velocity k·θ), with the noise wrappers of :mod:`archer.tasks.noise`
+(:func:`~archer.tasks.noise.with_noise`), in the order they act on a shot:
 
 1. the learner commands θ, the bow hand relative to the string hand, metres;
 2. **control error** (:class:`ControlNoise`): the arms reach θ + δ, δ ~ N(0, σ_hand² I);
@@ -16,7 +17,7 @@ those three to the hand-vector parameterisation (paper-spec §1.5), with the noi
 Every magnitude is [ours]: the papers give none. The defaults and why they are plausible:
 
 * ``hand_gain`` k = 20 /s: the paper's launch speeds (about 4.6 m/s for a 2.2 m shot with a
-  0.4–0.6 m apex, paper-spec §1.2) then need a hand separation of about 0.23 m, which the
+  0.4–0.6 m apex, read off [CE Fig. 2]) then need a hand separation of about 0.23 m, which the
   iCub's arms (about 0.15 m upper arm + 0.14 m forearm each) can make.
 * ``hand_std`` σ_hand = 2 mm per component of the relative hand position: the iCub is
   position-controlled through inverse kinematics solved as a constrained optimisation
@@ -34,11 +35,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from archer._validation import SeedLike, as_rng, positive
+from archer._validation import SeedLike, positive
 from archer.tasks.archery import ArcheryTask
-from archer.tasks.noise import BowVariability, ControlNoise, ObservationNoise
+from archer.tasks.base import Task
+from archer.tasks.noise import with_noise
 
 
 @dataclass(frozen=True)
@@ -63,30 +63,29 @@ class RobotPreset:
         positive(self.bow_std, "bow_std", allow_zero=True)
         positive(self.observation_std, "observation_std", allow_zero=True)
 
-    def task(self, seed: SeedLike = None, *, hand_vector: bool = True) -> ObservationNoise:
-        """The noisy task; its three noises draw from three streams spawned from ``seed``.
+    def task(self, seed: SeedLike = None, *, hand_vector: bool = True) -> Task:
+        """The noisy task; its three noises draw from three streams of ``seed``
+        (:func:`~archer.tasks.noise.with_noise`).
 
         ``task.noiseless(theta)`` is the hit the commanded θ would give without any noise.
         With ``hand_vector=False`` θ is the launch velocity (m/s) instead, and the control
         error becomes k·σ_hand m/s: the same noises in the paper's simulation units.
         """
-        if isinstance(seed, np.random.SeedSequence):
-            root = seed
-        elif isinstance(seed, np.random.Generator):
-            root = np.random.SeedSequence(int(seed.integers(2**63)))
-        else:
-            root = np.random.SeedSequence(as_rng(seed).integers(2**63))  # checks the seed
-        bow, control, camera = root.spawn(3)
         archery = ArcheryTask(hand_gain=self.hand_gain if hand_vector else None)
         control_std = self.hand_std if hand_vector else self.hand_gain * self.hand_std
-        arm = ControlNoise(BowVariability(archery, self.bow_std, seed=bow), control_std, control)
-        return ObservationNoise(arm, self.observation_std, seed=camera)
+        return with_noise(
+            archery,
+            seed,
+            observation_std=self.observation_std,
+            control_std=control_std,
+            gain_std=self.bow_std,
+        )
 
     def learner_options(self) -> dict[str, dict[str, float]]:
-        """The learners' θ-space scales converted to hand-vector metres (÷ k, paper-spec §1.5).
+        """The learners' θ-space scales converted to hand-vector metres (÷ k).
 
-        The defaults are in m/s for the velocity θ (paper-spec §7): ARCHER's warm-up noise
-        0.5 m/s and tie-break radius 1 (m/s per metre of miss), PoWER's exploration 0.15 m/s.
+        The defaults are in m/s for the velocity θ: ARCHER's warm-up noise 0.5 m/s and
+        tie-break radius 1 (m/s per metre of miss), PoWER's exploration 0.15 m/s.
         Pass them on: ``ARCHER(task.theta0, **preset.learner_options()["archer"])``.
         """
         k = self.hand_gain

@@ -1,0 +1,57 @@
+"""The studies archer ships: TOML configs run by the one engine (:func:`archer.runs.sweep.sweep`).
+
+========== ===================================================== ====================
+study      what it runs                                          command
+========== ===================================================== ====================
+paper      PoWER and ARCHER on the paper's task, 40 × 60 [CE §4.1] ``archer reproduce``
+benchmark  every learner on eight archery scenarios, 1,000 × 60  ``archer benchmark``
+nsweep     ARCHER's N × observation noise × drag, 300 × 60       ``archer n-sweep``
+========== ===================================================== ====================
+
+:func:`load_study` returns a study as a dict in the config layout (:mod:`archer.runs.grid`), so a
+command can change its size or pick some of its learners and tasks before it runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from importlib import resources
+from typing import Any
+
+from archer.runs.grid import loads_toml
+
+STUDIES = ("paper", "benchmark", "nsweep")
+
+
+def load_study(name: str) -> dict[str, Any]:
+    """The shipped study ``name`` as a config dict."""
+    if name not in STUDIES:
+        raise ValueError(f"unknown study {name!r}; choose one of {', '.join(STUDIES)}")
+    raw = resources.files(__package__).joinpath(f"{name}.toml").read_bytes()
+    return loads_toml(raw, f"study {name!r}")
+
+
+def select(
+    config: dict[str, Any],
+    *,
+    learners: Sequence[str] = (),
+    tasks: Sequence[str] = (),
+) -> dict[str, Any]:
+    """Keep only the named learners (by ``name``) and tasks (by ``preset``), if any are named.
+
+    Raises:
+        ValueError: a name that is not in the study, listing the study's names.
+    """
+    out = dict(config)
+    for key, field, wanted in (("learners", "name", learners), ("tasks", "preset", tasks)):
+        if not wanted:
+            continue
+        known = [entry[field] for entry in config[key]]
+        unknown = [w for w in wanted if w not in known]
+        if unknown:
+            raise ValueError(
+                f"study {config['name']!r} has no {key[:-1]} {unknown[0]!r}; "
+                f"choose from {', '.join(known)}"
+            )
+        out[key] = [entry for entry in config[key] if entry[field] in wanted]
+    return out

@@ -1,0 +1,180 @@
+"""The task presets: every named task archer ships, in one table.
+
+Commands, studies, sweep configs, the Gymnasium ids and the benchmarks all build their tasks from
+here, by name, with options on top of the preset's own::
+
+    make_task("paper")                                   # the paper's task [CE §4.1]
+    make_task("drag_wind", seed, observation_std=0.01)   # a preset plus observation noise
+    register_task("mine", lambda seed, **options: MyTask(**options), description="...")
+
+``seed`` is the session's task stream (a ``SeedSequence``); the noise wrappers draw from its
+children (:func:`~archer.tasks.noise.with_noise`). Every archery preset takes the task's fields
+(``distance``, ``start``, ``drag``, …) and the noise levels ``observation_std``, ``control_std``
+and ``gain_std`` as options. Success is judged on the noise-free outcome of the commanded θ
+(:func:`~archer.tasks.noise.noiseless_outcome`); learners see only the noisy feedback.
+
+=================  =========================================================================
+name               what it is
+=================  =========================================================================
+paper              the paper's task [CE §4.1]: ballistic, D = 2.2 m, no noise; θ₀ misses by
+                   0.32 m
+drag               quadratic drag and wind (:class:`~archer.tasks.drag.DragArcheryTask`)
+obs_1cm            the paper's task with observation noise σ_r = 1 cm per component
+obs_3cm_ctrl       observation noise 3 cm and control noise 0.05 m/s per component: one shot's
+                   feedback is off by about 6 cm, more than the 5 cm success radius
+drag_wind          drag k = 0.03 /m, a 1.5 m/s cross-wind, 10 RK4 steps per flight (0.1 µm
+                   from a 200-step reference): the nonlinearity [CE §3.2] says calls for a
+                   small N
+target_10m         a target 10 m away, θ₀ = (8, 0.3, 6.5) m/s, missing by 0.59 m
+far_start          the paper's task from θ₀ = (4, 1.5, 4) m/s, missing by 1.09 m
+drag_wind_obs_1cm  drag and wind and 1 cm observation noise
+bow_2pct           bow variability: every shot's speed scaled by exp(0.02 ε)
+robot              the robot as the paper met it (:mod:`archer.tasks.robot`): θ = hand vector
+                   in metres, control error, bow variability and camera error
+robot_velocity     the same noises with θ = launch velocity (m/s)
+=================  =========================================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from archer._validation import SeedLike
+from archer.tasks.archery import ArcheryTask
+from archer.tasks.base import Task
+from archer.tasks.drag import DragArcheryTask
+from archer.tasks.noise import NOISE_OPTIONS, with_noise
+from archer.tasks.robot import RobotPreset
+
+TaskBuilder = Callable[..., Task]
+"""``build(seed, **options) -> Task``; ``seed`` is the session's task stream."""
+
+
+@dataclass(frozen=True)
+class TaskPreset:
+    """One named task.
+
+    Attributes:
+        name: the name commands and configs use.
+        build: ``build(seed, **options) -> Task``.
+        fixed: the preset's own options as ``(key, value)`` pairs; call-time options override.
+        description: one line for tables.
+    """
+
+    name: str
+    build: TaskBuilder
+    fixed: tuple[tuple[str, Any], ...] = ()
+    description: str = ""
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """The preset's own options as a dict."""
+        return dict(self.fixed)
+
+    def make(self, seed: SeedLike = None, **options: Any) -> Task:
+        """The task, with the preset's options overridden by ``options``."""
+        return self.build(seed, **{**self.options, **options})
+
+
+def archery_builder(core: type[ArcheryTask] | type[DragArcheryTask]) -> TaskBuilder:
+    """``build(seed, **options)`` for an archery task class: its fields, then the noise levels
+    of :func:`~archer.tasks.noise.with_noise`."""
+
+    def build(seed: SeedLike = None, **options: Any) -> Task:
+        fields = {k: _tuple(v) for k, v in options.items() if k not in NOISE_OPTIONS}
+        noise = {k: v for k, v in options.items() if k in NOISE_OPTIONS}
+        return with_noise(core(**fields), seed, **noise)
+
+    build.__doc__ = f"{core.__name__} with the noise levels of with_noise."
+    return build
+
+
+def robot_task(seed: SeedLike = None, *, hand_vector: bool = True, **magnitudes: Any) -> Task:
+    """The ``robot`` preset: :meth:`RobotPreset.task` with the preset's magnitudes."""
+    return RobotPreset(**magnitudes).task(seed, hand_vector=hand_vector)
+
+
+def _tuple(value: Any) -> Any:
+    """TOML and JSON give lists; the frozen task fields want tuples."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+_PRESETS: dict[str, TaskPreset] = {}
+
+
+def register_task(
+    name: str,
+    build: TaskBuilder,
+    *,
+    description: str = "",
+    replace: bool = False,
+    **options: Any,
+) -> TaskPreset:
+    """Register ``build(seed, **options) -> Task`` under ``name``, with ``options`` fixed."""
+    if not isinstance(name, str) or not name.strip() or name != name.strip():
+        raise ValueError(f"a task name must be a non-empty string without spaces, got {name!r}")
+    if name in _PRESETS and not replace:
+        raise ValueError(f"task {name!r} is already registered (pass replace=True)")
+    if not callable(build):
+        raise TypeError(f"the builder of task {name!r} must be callable, got {build!r}")
+    preset = TaskPreset(name, build, tuple(sorted(options.items())), description)
+    _PRESETS[name] = preset
+    return preset
+
+
+def task_preset(name: str) -> TaskPreset:
+    """The preset called ``name``; ``ValueError`` listing the registered names otherwise."""
+    if not isinstance(name, str) or name not in _PRESETS:
+        raise ValueError(f"unknown task {name!r}; choose one of {', '.join(_PRESETS)}")
+    return _PRESETS[name]
+
+
+def task_names() -> list[str]:
+    """Every registered task name, shipped ones first."""
+    return list(_PRESETS)
+
+
+def make_task(name: str, seed: SeedLike = None, **options: Any) -> Task:
+    """Build the task called ``name`` with ``options`` on top of the preset's own."""
+    return task_preset(name).make(seed, **options)
+
+
+def presets() -> Mapping[str, TaskPreset]:
+    """The table itself (read-only view)."""
+    return dict(_PRESETS)
+
+
+_ARCHERY = archery_builder(ArcheryTask)
+_DRAG = archery_builder(DragArcheryTask)
+_WIND = {"drag": 0.03, "wind": (0.0, 1.5, 0.0), "steps": 10}
+for _name, _build, _description, _options in (
+    ("paper", _ARCHERY, "the paper's task, no noise", {}),
+    ("drag", _DRAG, "quadratic drag and wind", {}),
+    ("obs_1cm", _ARCHERY, "observation noise 1 cm", {"observation_std": 0.01}),
+    (
+        "obs_3cm_ctrl",
+        _ARCHERY,
+        "observation noise 3 cm + control noise 0.05 m/s",
+        {"observation_std": 0.03, "control_std": 0.05},
+    ),
+    ("drag_wind", _DRAG, "drag 0.03 /m + 1.5 m/s cross-wind", _WIND),
+    ("target_10m", _ARCHERY, "target 10 m away", {"distance": 10.0, "start": (8.0, 0.3, 6.5)}),
+    ("far_start", _ARCHERY, "start misses by 1.09 m", {"start": (4.0, 1.5, 4.0)}),
+    (
+        "drag_wind_obs_1cm",
+        _DRAG,
+        "drag + cross-wind + observation noise 1 cm",
+        {**_WIND, "observation_std": 0.01},
+    ),
+    ("bow_2pct", _ARCHERY, "bow variability, 2 % speed spread", {"gain_std": 0.02}),
+    ("robot", robot_task, "the robot: hand-vector θ, control, bow and camera noise", {}),
+    (
+        "robot_velocity",
+        robot_task,
+        "the robot's noises with θ = launch velocity",
+        {"hand_vector": False},
+    ),
+):
+    register_task(_name, _build, description=_description, **_options)
