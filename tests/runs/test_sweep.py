@@ -14,10 +14,12 @@ import pytest
 
 from archer import ARCHER, run_session
 from archer.cli import main
-from archer.experiments.config import learner_seed, load_config, parse_config, task_seed
-from archer.experiments.registry import make_task, register_learner
-from archer.experiments.store import SweepStore
-from archer.experiments.sweep import chunks, sweep
+from archer.learners.registry import register_learner
+from archer.results.store import ResultsStore
+from archer.runs.grid import load_config, parse_config
+from archer.runs.seeds import session_seeds
+from archer.runs.sweep import chunks, run_job, sweep
+from archer.tasks import make_task
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
@@ -32,9 +34,9 @@ CONFIG = {
         {"name": "power", "options": {"exploration_std": 0.2}},
     ],
     "tasks": [
-        {"variant": "paper"},
+        {"preset": "paper"},
         {
-            "variant": "drag",
+            "preset": "drag",
             "label": "windy",
             "options": {"wind": [0.0, 1.0, 0.0]},
             "grid": {"observation_std": [0.0, 0.01]},
@@ -50,8 +52,8 @@ def config(**changes):
 
 
 def dump(path):
-    """Everything a store holds, in a canonical order."""
-    with sqlite3.connect(path) as conn:
+    """Everything a store holds but the wall times, in a canonical order."""
+    with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as conn:
         return (
             conn.execute("SELECT * FROM meta ORDER BY key").fetchall(),
             conn.execute("SELECT * FROM sessions ORDER BY session").fetchall(),
@@ -77,18 +79,32 @@ def test_a_stored_session_is_the_session_run_alone_with_its_seeds(tmp_path):
     cfg = parse_config(CONFIG)
     spec = cfg.sessions[10]  # archer[n_best=3] on windy, observation noise 0.01, seed 2
     assert spec.seed_index == 2 and spec.task == "windy[observation_std=0.01]"
-    task = make_task(spec.variant, task_seed(11, 2), spec.task_options)
-    alone = run_session(task, ARCHER(task.theta0, seed=learner_seed(11, 2), n_best=3), 12)
-    with SweepStore(store) as db:
-        rows = [r for r in db.trials() if r[0] == 10]
+    seeds = session_seeds(11, spec.task, 2)
+    task = make_task(spec.preset, seeds.task, **spec.task_options)
+    alone = run_session(task, ARCHER(task.theta0, seed=seeds.learner, n_best=3), 12)
+    with ResultsStore(store) as db:
+        rows = list(db.trials(10))
         session = db.sessions()[10]
-    assert [r[2] for r in rows] == [repr_list(t) for t in alone.thetas]
-    assert [r[4] for r in rows] == alone.distances.tolist()
+        meta = db.meta()
+    assert [r.theta for r in rows] == [tuple(t) for t in alone.thetas.tolist()]
+    assert [r.distance for r in rows] == alone.distances.tolist()
     true = np.linalg.norm(task.noiseless(alone.thetas).feedback, axis=1)
-    assert [r[5] for r in rows] == true.tolist()
+    assert [r.true_distance for r in rows] == true.tolist()
     assert not np.array_equal(true, alone.distances)  # the noise was there
-    assert session["config_hash"] == cfg.config_hash
-    assert session["seed"] == '{"root_seed": 11, "learner": [2, 0], "task": [2, 1]}'
+    assert meta["config_hash"] == cfg.config_hash
+    key = list(seeds.learner.spawn_key)
+    assert session["seed"] == {"root_seed": 11, "learner": key, "task": [*key[:2], 1]}
+
+
+def test_every_learner_of_a_cell_meets_the_same_noise(tmp_path):
+    store = tmp_path / "s.sqlite"
+    sweep(config(), store, backend="sequential")
+    with ResultsStore(store) as db:
+        sessions = db.sessions()
+    cells: dict = {}
+    for s in sessions:
+        cells.setdefault((s["task"], s["seed_index"]), set()).add(tuple(s["seed"]["task"]))
+    assert all(len(streams) == 1 for streams in cells.values())  # one task stream per cell
 
 
 def repr_list(values):
@@ -135,7 +151,7 @@ chunk_size = 2
 [[learners]]
 name = "power"
 [[tasks]]
-variant = "paper"
+preset = "paper"
 grid = { control_std = [0.0, 0.02] }
 """
 
@@ -153,7 +169,7 @@ def test_a_store_of_another_config_is_refused_before_any_work(tmp_path):
     store = tmp_path / "s.sqlite"
     sweep(config(seeds=2), store, backend="sequential")
     before = dump(store)
-    with pytest.raises(ValueError, match="written by another config"):
+    with pytest.raises(ValueError, match="holds another config"):
         sweep(config(seeds=3), store, backend="sequential")
     assert dump(store) == before
 
@@ -163,8 +179,8 @@ def test_a_partial_store_needs_resume_and_resume_completes_it_identically(tmp_pa
     sweep(config(), full, backend="sequential")
     sweep(config(), partial, backend="sequential")
     with sqlite3.connect(partial) as conn:  # lose the last 20 sessions, as a crash would
-        conn.execute("DELETE FROM trials WHERE session >= 16")
-        conn.execute("DELETE FROM sessions WHERE session >= 16")
+        for table in ("trials", "timings", "sessions"):
+            conn.execute(f"DELETE FROM {table} WHERE session >= 16")
     with pytest.raises(ValueError, match="resume"):
         sweep(config(), partial, backend="sequential")
     outcome = sweep(config(), partial, backend="sequential", resume=True)
@@ -177,7 +193,7 @@ def test_a_sweep_killed_with_sigkill_and_resumed_equals_an_uninterrupted_one(tmp
     text = (
         'name = "kill"\nroot_seed = 5\nseeds = 200\ntrials = 30\nchunk_size = 1\n'
         '[[learners]]\nname = "archer"\n[[learners]]\nname = "power"\n'
-        '[[tasks]]\nvariant = "paper"\noptions = { success_radius = 0.02 }\n'
+        '[[tasks]]\npreset = "paper"\noptions = { success_radius = 0.02 }\n'
     )
     path.write_text(text)  # one session per transaction: many chances to die mid-way
     killed, reference = tmp_path / "killed.sqlite", tmp_path / "reference.sqlite"
@@ -217,16 +233,28 @@ def stored(path):
         return 0
 
 
+class SingleARCHER(ARCHER):
+    """ARCHER's rule without its batched runner (a subclass does not inherit it)."""
+
+    name = "archer-single"
+
+
 def test_a_registered_learner_without_batch_runner_runs_one_session_at_a_time(tmp_path):
-    register_learner(
-        "archer-single", lambda theta0, seed, **o: ARCHER(theta0, seed=seed, **o), replace=True
-    )
-    data = config(learners=[{"name": "archer-single"}], tasks=[{"variant": "paper"}])
-    batched = config(learners=[{"name": "archer"}], tasks=[{"variant": "paper"}])
+    register_learner("archer-single", SingleARCHER, replace=True)
+    data = config(learners=[{"name": "archer-single"}], tasks=[{"preset": "paper"}])
+    batched = config(learners=[{"name": "archer"}], tasks=[{"preset": "paper"}])
     sweep(data, tmp_path / "a.sqlite", backend="sequential")
     sweep(batched, tmp_path / "b.sqlite", backend="sequential")
     a, b = dump(tmp_path / "a.sqlite"), dump(tmp_path / "b.sqlite")
     assert a[2] == b[2]  # same trials, the learner's name apart
+
+
+def test_a_learner_registered_in_this_process_runs_in_loky_workers(tmp_path):
+    register_learner("archer-single", SingleARCHER, replace=True)
+    data = config(learners=[{"name": "archer-single"}], tasks=[{"preset": "paper"}], chunk_size=2)
+    sweep(data, tmp_path / "loky.sqlite", backend="loky", n_jobs=2)
+    sweep(data, tmp_path / "serial.sqlite", backend="sequential")
+    assert dump(tmp_path / "loky.sqlite") == dump(tmp_path / "serial.sqlite")
 
 
 @pytest.mark.parametrize(
@@ -235,7 +263,7 @@ def test_a_registered_learner_without_batch_runner_runs_one_session_at_a_time(tm
         ({"colour": "red"}, "unknown key 'colour'"),
         ({"learners": [{"name": "archer", "gird": {}}]}, "unknown key 'gird'"),
         ({"learners": [{"name": "nope"}]}, "unknown learner 'nope'"),
-        ({"tasks": [{"variant": "moon"}]}, "unknown task variant 'moon'"),
+        ({"tasks": [{"preset": "moon"}]}, "unknown task 'moon'"),
         ({"learners": []}, "grid is empty"),
         ({"tasks": []}, "grid is empty"),
         ({"seeds": 0}, "grid is empty"),
@@ -243,10 +271,10 @@ def test_a_registered_learner_without_batch_runner_runs_one_session_at_a_time(tm
         ({"learners": [{"name": "archer", "grid": {"n_best": []}}]}, "grid.n_best"),
         ({"learners": [{"name": "archer", "options": {"n_best": 1}}]}, "n_best"),
         ({"learners": [{"name": "power", "options": {"speed": 1}}]}, "speed"),
-        ({"tasks": [{"variant": "drag", "options": {"drag": -1.0}}]}, "drag"),
-        ({"tasks": [{"variant": "paper", "grid": {"observation_std": [-0.1]}}]}, "observation_std"),
+        ({"tasks": [{"preset": "drag", "options": {"drag": -1.0}}]}, "drag"),
+        ({"tasks": [{"preset": "paper", "grid": {"observation_std": [-0.1]}}]}, "observation_std"),
         (
-            {"tasks": [{"variant": "paper", "options": {"gain_std": "big"}}]},
+            {"tasks": [{"preset": "paper", "options": {"gain_std": "big"}}]},
             "gain_std must be a number",
         ),
         ({"trials": 0}, "trials"),
@@ -281,13 +309,11 @@ def test_bad_toml_and_bad_execution_options(tmp_path):
 
 
 def test_writing_a_stored_session_again_is_refused_and_overwrites_nothing(tmp_path):
-    from archer.experiments.sweep import run_job
-
     store = tmp_path / "s.sqlite"
     sweep(config(), store, backend="sequential")
     before = dump(store)
     cfg = parse_config(CONFIG)
-    records = run_job(cfg.sessions[:2], 11, 12, None, cfg.config_hash)
-    with SweepStore(store) as db, pytest.raises(ValueError, match="another sweep writing"):
+    records = run_job(cfg.sessions[:2], 11, 12, None)
+    with ResultsStore(store) as db, pytest.raises(ValueError, match="another run writing"):
         db.write(records)
     assert dump(store) == before

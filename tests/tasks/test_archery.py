@@ -123,3 +123,13 @@ def test_plain_callable_becomes_a_task_and_its_feedback_is_checked():
     changing.evaluate([0.0])
     with pytest.raises(ValueError, match="size 3"):
         changing.evaluate([0.0])
+
+
+def test_start_sets_theta0_and_is_checked():
+    task = ArcheryTask(start=[4.0, 1.5, 4.0])
+    assert task.theta0.tolist() == [4.0, 1.5, 4.0] and task.start == (4.0, 1.5, 4.0)
+    assert not task.theta0.flags.writeable
+    with pytest.raises(ValueError, match="start"):
+        ArcheryTask(start=(4.0, float("nan"), 1.0))
+    with pytest.raises(ValueError, match="start"):
+        ArcheryTask(start=(4.0, 1.0))

@@ -123,6 +123,7 @@ def test_geometry_fields_are_shared_with_the_closed_form_task():
         "min_forward_speed",
         "miss_feedback",
         "hand_gain",
+        "start",
         "theta0",
     ]
     drag_names = [f.name for f in dataclasses.fields(DragArcheryTask)]

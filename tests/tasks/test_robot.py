@@ -32,7 +32,8 @@ def test_the_hit_spread_matches_the_three_noises_composed_in_order():
     jac = _jacobian(ArcheryTask(hand_gain=K), AIM)
     theta_cov = preset.hand_std**2 * np.eye(3) + preset.bow_std**2 * np.outer(AIM, AIM)
     predicted = jac @ theta_cov @ jac.T + preset.observation_std**2 * np.eye(2)
-    np.testing.assert_allclose(np.cov(hits.T), predicted, rtol=0.06, atol=2e-6)
+    # off the diagonal the sampling error of 40,000 hits is about 4.5e-6: allow four of it
+    np.testing.assert_allclose(np.cov(hits.T), predicted, rtol=0.06, atol=2e-5)
     np.testing.assert_allclose(task.noiseless(AIM).feedback, 0.0, atol=1e-12)
 
 

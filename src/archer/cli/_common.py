@@ -88,3 +88,12 @@ def run_study(
 def machine() -> str:
     """The machine the numbers come from, for the reports."""
     return f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}"
+
+
+def check_counts(*, sessions: int, trials: int, seed: int) -> None:
+    """The size options of the study commands, checked before anything is created."""
+    from archer._validation import at_least
+
+    at_least(sessions, 1, "--sessions")
+    at_least(trials, 1, "--trials")
+    at_least(seed, 0, "--seed")

@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from archer.cli._common import ensure_writable_dir, machine, run_study
+from archer.cli._common import check_counts, ensure_writable_dir, machine, run_study
 
 QUICK_SESSIONS = 100
 LICENCE_NOTES = {
@@ -24,8 +24,8 @@ def rows_table(rows: Sequence[Mapping[str, Any]], title: str) -> Table:
     from archer.reporting.tables import TABLE_HEADS, TABLE_KEYS, format_cell
 
     table = Table(title=escape(title))
-    table.add_column("task", overflow="fold")
-    table.add_column("learner", overflow="fold")
+    table.add_column("task", no_wrap=True)
+    table.add_column("learner", no_wrap=True)
     for head in TABLE_HEADS:
         table.add_column(head, justify="right")
     for r in rows:
@@ -33,6 +33,12 @@ def rows_table(rows: Sequence[Mapping[str, Any]], title: str) -> Table:
         table.add_row(escape(r["task"]), escape(r["learner"]), *cells)
     table.caption = "first hit and distance: the noise-free outcome of the commanded θ"
     return table
+
+
+def print_rows(rows: Sequence[Mapping[str, Any]], title: str) -> None:
+    """Print :func:`rows_table` on a console wide enough for its longest labels."""
+    labels = max((len(r["task"]) + len(r["learner"]) for r in rows), default=20)
+    Console(width=max(Console().width, labels + 150)).print(rows_table(rows, title))
 
 
 def register(app: typer.Typer) -> None:
@@ -59,8 +65,10 @@ def register(app: typer.Typer) -> None:
         from archer.studies import load_study, select
         from archer.tasks.presets import task_preset
 
+        count = QUICK_SESSIONS if quick else sessions
+        check_counts(sessions=count, trials=trials, seed=seed)
         config = select(load_study("benchmark"), learners=learner or (), tasks=task or ())
-        config.update(seeds=QUICK_SESSIONS if quick else sessions, trials=trials, root_seed=seed)
+        config.update(seeds=count, trials=trials, root_seed=seed)
         folder = out or Path("archer-benchmark-quick" if quick else "archer-benchmark")
         ensure_writable_dir(folder)
         store = folder / "benchmark.sqlite"
@@ -79,7 +87,7 @@ def register(app: typer.Typer) -> None:
                 title = f"{name}: {descriptions[name]} ({mine[0]['sessions']} sessions)"
                 plot_task_curves(mine, path, title, cells[0].success_radius, CLIP)
                 paths.append(path)
-        Console(width=max(Console().width, 140)).print(rows_table(rows, f"benchmark: {store}"))
+        print_rows(rows, f"benchmark: {store}")
         for name in sorted({r["learner"] for r in rows} & set(LICENCE_NOTES)):
             typer.echo(f"{name}: {LICENCE_NOTES[name]}")
         typer.echo(f"wrote {folder}/: benchmark.sqlite " + " ".join(p.name for p in paths))
@@ -100,6 +108,7 @@ def register(app: typer.Typer) -> None:
         from archer.results.store import open_results
         from archer.studies import load_study
 
+        check_counts(sessions=sessions, trials=trials, seed=seed)
         config = load_study("nsweep")
         config.update(seeds=sessions, trials=trials, root_seed=seed)
         ensure_writable_dir(out)

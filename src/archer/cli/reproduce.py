@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from archer.cli._common import ensure_writable_dir, run_study
+from archer.cli._common import check_counts, ensure_writable_dir, run_study
 
 
 def summary_table(summary: dict[str, Any]) -> Table:
@@ -72,6 +72,7 @@ def register(app: typer.Typer) -> None:
         from archer.studies import load_study
         from archer.tasks import ArcheryTask, make_task
 
+        check_counts(sessions=sessions, trials=trials, seed=seed)
         config = load_study("paper")
         config.update(seeds=sessions, trials=trials, root_seed=seed)
         ensure_writable_dir(out)

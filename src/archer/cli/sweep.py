@@ -5,8 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-
 from archer.cli._common import run_study
 
 
@@ -68,7 +66,7 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Print a store's summary table and draw its learning curves, from the store only."""
-        from archer.cli.benchmark import rows_table
+        from archer.cli.benchmark import print_rows
         from archer.reporting.figures import plot_best_so_far
         from archer.reporting.metrics import cell_row, load_cells
         from archer.results.export import refuse_same_file
@@ -82,7 +80,7 @@ def register(app: typer.Typer) -> None:
         curves = [(f"{c.learner} · {c.task}", c.best_so_far, c.success_radius) for c in cells]
         plot_best_so_far(curves, out, title=f"{name}")
         rows = [cell_row(c) for c in cells]
-        Console(width=max(Console().width, 150)).print(rows_table(rows, f"{name}: {store}"))
+        print_rows(rows, f"{name}: {store}")
         typer.echo(f"wrote {out}")
 
     @app.command("export")

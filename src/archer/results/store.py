@@ -7,7 +7,8 @@ one format, and ``archer report`` / ``archer export`` read any of them. Tables:
   config (JSON) and the config's SHA-256 hash, and JSON notes (e.g. learners skipped).
 - ``sessions``: one row per finished session: its grid cell (learner and task labels, registry
   names, options), its session index and seeds, how it ended, its summary (first hit and best
-  distance on the truth, the learner's safeguard counters) and its wall time.
+  distance on the truth, the learner's safeguard counters); ``timings`` holds its wall time
+  apart, so that everything else depends on the config alone.
 - ``trials``: one row per trial (:class:`TrialRow`): θ and feedback (JSON lists of exact floats;
   feedback ``NULL`` for a failed trial), the learner's distance, the noise-free distance of the
   commanded θ, whether the shot reached, and the safeguards that fired while it was proposed.
@@ -58,9 +59,9 @@ CREATE TABLE sessions (
     best_distance REAL NOT NULL,
     final_distance REAL NOT NULL,
     max_theta_norm REAL NOT NULL,
-    counters TEXT NOT NULL,
-    wall_s REAL NOT NULL
+    counters TEXT NOT NULL
 );
+CREATE TABLE timings (session INTEGER PRIMARY KEY REFERENCES sessions(session), wall_s REAL NOT NULL);
 CREATE TABLE trials (
     session INTEGER NOT NULL REFERENCES sessions(session),
     trial INTEGER NOT NULL,
@@ -92,7 +93,6 @@ SESSION_COLUMNS = (
     "final_distance",
     "max_theta_norm",
     "counters",
-    "wall_s",
 )
 
 
@@ -156,27 +156,28 @@ class ResultsStore:
             _check_header(self.path)
         elif not self.path.parent.is_dir():
             raise OSError(f"cannot create {str(self.path)!r}: folder {str(self.path.parent)!r} is missing")
-        mode = "ro" if readonly else ("rwc" if not exists else "rw")
+        if exists:
+            self._check_format()
+        mode = "ro" if readonly else ("rw" if exists else "rwc")
+        self.conn = self._connect(f"mode={mode}")
+        self._writing = False
+        if not exists:
+            try:
+                self._create()
+            except BaseException:
+                self.conn.close()
+                raise
+
+    def _connect(self, query: str) -> sqlite3.Connection:
         try:
-            self.conn = sqlite3.connect(
-                f"{self.path.resolve().as_uri()}?mode={mode}",
+            return sqlite3.connect(
+                f"{self.path.resolve().as_uri()}?{query}",
                 uri=True,
                 isolation_level=None,
                 timeout=30.0,
             )
         except sqlite3.Error as exc:
             raise StoreError(f"cannot open {str(self.path)!r}: {exc}") from exc
-        try:
-            if exists:
-                self._check_format()
-            else:
-                self._create()
-            if not readonly:
-                self.conn.execute("PRAGMA journal_mode=WAL")
-                self.conn.execute("PRAGMA synchronous=NORMAL")
-        except BaseException:
-            self.conn.close()
-            raise
 
     # ------------------------------------------------------------------ opening
     def _create(self) -> None:
@@ -190,12 +191,21 @@ class ResultsStore:
             )
 
     def _check_format(self) -> None:
-        """Refuse, with one line, any SQLite file that is not a results store of this version."""
+        """Refuse, with one line, any SQLite file that is not a results store of this version.
+
+        The check reads the file as immutable (no lock, no WAL or shared-memory file created),
+        so a refused file is left exactly as it was; a file whose WAL exists (a writer is at
+        work, or was killed) is read through its WAL instead.
+        """
+        wal = Path(f"{self.path}-wal").exists()
+        conn = self._connect("mode=ro" if wal else "mode=ro&immutable=1")
         try:
-            tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master")}
-            meta = dict(self.conn.execute("SELECT key, value FROM meta")) if "meta" in tables else {}
+            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+            meta = dict(conn.execute("SELECT key, value FROM meta")) if "meta" in tables else {}
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{str(self.path)!r} is not an archer results store ({exc})") from exc
+        finally:
+            conn.close()
         if "archer_format" in tables:
             raise StoreError(
                 f"{str(self.path)!r} is an archer session journal, not a results store; "
@@ -220,10 +230,19 @@ class ResultsStore:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def _start_writing(self) -> None:
+        """WAL and its durability for the writer, set only once the file is known to be ours."""
+        if self.readonly:
+            raise StoreError(f"{str(self.path)!r} is open for reading only")
+        if not self._writing:
+            self.conn.execute("PRAGMA journal_mode=WAL")
+            self.conn.execute("PRAGMA synchronous=NORMAL")
+            self._writing = True
+
     def close(self) -> None:
         """Close the store; a writer first folds the WAL back into the file."""
         try:
-            if not self.readonly:
+            if self._writing:
                 self.conn.execute("PRAGMA journal_mode=DELETE")
         except sqlite3.Error:  # another connection still reads it: the WAL stays, safely
             pass
@@ -253,6 +272,7 @@ class ResultsStore:
         """
         meta = self.meta()
         if "config_hash" not in meta:
+            self._start_writing()
             with self._transaction() as conn:
                 rows = {
                     "name": name,
@@ -267,6 +287,7 @@ class ResultsStore:
                 f"{meta.get('name')!r}, hash {meta['config_hash'][:12]}; this config has "
                 f"{config_hash[:12]}); use another store or output folder"
             )
+        self._start_writing()
 
     def config(self) -> dict[str, Any]:
         """The normalised config the store was written by."""
@@ -278,6 +299,7 @@ class ResultsStore:
 
     def note(self, key: str, value: Any) -> None:
         """Store a JSON note under ``note:KEY`` (e.g. the learners a run skipped)."""
+        self._start_writing()
         with self._transaction() as conn:
             conn.execute(
                 "INSERT OR REPLACE INTO meta VALUES (?, ?)",
@@ -306,11 +328,16 @@ class ResultsStore:
             f"VALUES ({', '.join('?' * len(SESSION_COLUMNS))})"
         )
         trial_sql = f"INSERT INTO trials VALUES ({', '.join('?' * len(TrialRow._fields))})"
+        self._start_writing()
         try:
             with self._transaction() as conn:
                 for record in records:
                     conn.execute(session_sql, [record.session[c] for c in SESSION_COLUMNS])
                     conn.executemany(trial_sql, [_trial_values(t) for t in record.trials])
+                    conn.execute(
+                        "INSERT INTO timings VALUES (?, ?)",
+                        (record.session["session"], record.session.get("wall_s", 0.0)),
+                    )
         except sqlite3.IntegrityError as exc:
             raise StoreError(
                 f"a session is already in {str(self.path)!r} ({exc}): is another run writing "
@@ -318,13 +345,15 @@ class ResultsStore:
             ) from exc
 
     def sessions(self) -> list[dict[str, Any]]:
-        """Every stored session row, by session index (JSON columns decoded)."""
+        """Every stored session row with its ``wall_s``, by session index (JSON decoded)."""
+        columns = ", ".join(f"s.{c}" for c in SESSION_COLUMNS)
         cursor = self.conn.execute(
-            f"SELECT {', '.join(SESSION_COLUMNS)} FROM sessions ORDER BY session"
+            f"SELECT {columns}, t.wall_s FROM sessions s LEFT JOIN timings t USING (session) "
+            "ORDER BY s.session"
         )
         rows = []
         for values in cursor:
-            row = dict(zip(SESSION_COLUMNS, values, strict=True))
+            row = dict(zip((*SESSION_COLUMNS, "wall_s"), values, strict=True))
             for key in ("learner_options", "task_options", "seed", "counters"):
                 row[key] = json.loads(row[key])
             rows.append(row)

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from archer.cli import main
-from archer.experiments.storage import read_trials_csv
+from archer.results.export import read_trials_csv
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 
 def run_cli(*args, cwd=None):
@@ -27,19 +27,33 @@ def test_reproduce_end_to_end_in_a_temp_folder(tmp_path):
     out = tmp_path / "results"
     proc = run_cli("reproduce", "--sessions", "3", "--trials", "10", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    for name in ("fig2.png", "fig3.png", "trials.csv", "summary.json"):
+    for name in ("fig2.png", "fig3.png", "trials.csv", "summary.json", "paper.sqlite"):
         assert (out / name).stat().st_size > 0
     assert "speed-up" in proc.stdout and "archer" in proc.stdout
-    trials = read_trials_csv(out / "trials.csv")
-    assert set(trials) == {"power", "archer"}
-    assert trials["archer"]["distances"].shape == (3, 10)
+    rows = read_trials_csv(out / "trials.csv")
+    assert {r["learner"] for r in rows} == {"power", "archer"}
+    archer_rows = [r for r in rows if r["learner"] == "archer"]
+    distances = np.array([r["distance"] for r in archer_rows]).reshape(3, 10)
     summary = json.loads((out / "summary.json").read_text())
     archer = summary["learners"]["archer"]
-    hits = trials["archer"]["distances"] < 0.05
+    hits = distances < 0.05
     expected = [int(np.argmax(h)) + 1 if h.any() else None for h in hits]
     assert archer["first_hits"] == expected
     assert len(archer["mean_curve"]) == 10
-    np.testing.assert_allclose(archer["mean_curve"], trials["archer"]["distances"].mean(axis=0))
+    np.testing.assert_allclose(archer["mean_curve"], distances.mean(axis=0))
+
+
+def test_both_learners_of_the_reproduction_meet_the_same_seeds(tmp_path):
+    from archer.results.store import open_results
+
+    out = tmp_path / "r"
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--sessions", "3", "--trials", "5", "--out", str(out)])
+    with open_results(out / "paper.sqlite") as db:
+        seeds = {}
+        for s in db.sessions():
+            seeds.setdefault(s["seed_index"], set()).add(json.dumps(s["seed"]))
+    assert len(seeds) == 3 and all(len(v) == 1 for v in seeds.values())
 
 
 def test_reproduce_is_reproducible(tmp_path):

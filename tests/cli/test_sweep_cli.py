@@ -9,7 +9,7 @@ import pytest
 
 from archer.cli import main
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "sweep.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sweep.toml"
 
 
 def small_example(tmp_path):
@@ -36,7 +36,7 @@ def test_sweep_report_and_export_from_the_sample_config(tmp_path, capsys, monkey
     assert run("report", str(store), "--figure", "curves.png") == 0
     table = capsys.readouterr().out
     assert "archer[n_best=5]" in table and "drag-wind[observation_std=0.01]" in table
-    assert "100%" in table
+    assert "100.0%" in table
     assert (tmp_path / "curves.png").stat().st_size > 10_000
     assert run("export", str(store), "again.csv") == 0
     rows = list(csv.DictReader(open(tmp_path / "again.csv", newline="")))
@@ -55,7 +55,7 @@ def test_the_report_comes_from_the_store_alone(tmp_path, capsys, monkeypatch):
     config.unlink()
     capsys.readouterr()
     assert run("report", str(moved)) == 0
-    assert "sweep example" in capsys.readouterr().out
+    assert "example" in capsys.readouterr().out
     assert moved.with_suffix(".png").exists()
 
 
@@ -84,16 +84,16 @@ def test_a_store_of_another_config_exits_1_and_keeps_its_contents(tmp_path, caps
     before = sqlite3.connect(store).execute("SELECT count(*) FROM trials").fetchone()
     config.write_text(config.read_text().replace("trials = 60", "trials = 30"))
     assert run("sweep", str(config), "--backend", "sequential") == 1
-    assert "written by another config" in capsys.readouterr().err
+    assert "holds another config" in capsys.readouterr().err
     assert sqlite3.connect(store).execute("SELECT count(*) FROM trials").fetchone() == before
     assert run("report", str(tmp_path / "missing.sqlite")) == 1
     assert "no results store" in capsys.readouterr().err
 
 
 def test_the_sample_config_is_the_one_the_docs_show():
-    from archer.experiments.config import load_config
+    from archer.runs.grid import load_config
 
     assert len(load_config(EXAMPLE).sessions) == 450
     body = "\n".join(line for line in EXAMPLE.read_text().splitlines() if not line.startswith("#"))
-    docs = (EXAMPLE.parents[1] / "README.md").read_text()
+    docs = (EXAMPLE.parents[1] / "docs" / "sweeps.md").read_text()
     assert body.strip() in docs
