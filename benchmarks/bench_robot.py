@@ -1,9 +1,11 @@
 """First-hit distribution of ARCHER and PoWER in the ``robot`` scenario versus the clean simulation.
 
-The paper: 5 trials in simulation, about 10 on the real robot (ARCHER, [CE §4.2]); PoWER 19 in
-simulation (one typical run each, Fig. 2). Here: ``--sessions`` sessions of 60 trials per row,
-first hit = first trial whose *measured* hit is within 5 cm of the centre (what the
+The paper: 5 trials in simulation, about 10 on the real robot (ARCHER, Kormushev & Caldwell
+§4.2); PoWER 19 in simulation (one typical run each, their Fig. 2). Here: ``--sessions``
+sessions of 60 trials per row, first hit = first trial whose *measured* hit is within 5 cm of the centre (what the
 experimenter sees); "aim" = first trial whose commanded θ would hit within 5 cm without noise.
+
+Run from the source checkout:
 
     python benchmarks/bench_robot.py                 # 1,000 sessions per row
     python benchmarks/bench_robot.py --sessions 100  # quicker
@@ -20,8 +22,9 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from archer.experiments.learner_names import build_learner
-from archer.experiments.session import run_session
+from archer import run_session
+from archer.learners.registry import make_learner
+from archer.runs.seeds import session_seeds
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.robot import RobotPreset
 
@@ -51,10 +54,10 @@ def one_session(
     preset: RobotPreset | None, learner: str, options: dict[str, Any], i: int
 ) -> tuple[float, float]:
     """(first measured hit, first good aim) of session ``i``; ``inf`` where none in 60 trials."""
-    learner_seed, task_seed = np.random.SeedSequence(2024, spawn_key=(i,)).spawn(2)
-    task: Any = ArcheryTask() if preset is None else preset.task(task_seed)
+    seeds = session_seeds(2024, "robot", i)  # every row and learner meets the same draws
+    task: Any = ArcheryTask() if preset is None else preset.task(seeds.task)
     result = run_session(
-        task, build_learner(learner, task.theta0, seed=learner_seed, **options), TRIALS
+        task, make_learner(learner, task.theta0, seed=seeds.learner, **options), TRIALS
     )
     measured = result.first_hit(RADIUS)
     clean = task.noiseless(result.thetas) if preset is not None else task.evaluate(result.thetas)

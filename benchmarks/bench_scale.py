@@ -4,7 +4,7 @@
     PYTHONPATH=src python benchmarks/bench_scale.py --quick    # smaller sizes, a smoke run
 
 Prints one markdown table. Every rate is the best of a few repeats in this one process (the
-sweep rows apart, which run worker processes); the targets are issue 3's, on a 2-core machine.
+sweep rows apart, which run worker processes).
 """
 
 from __future__ import annotations
@@ -19,11 +19,19 @@ from pathlib import Path
 import numpy as np
 
 from archer import ARCHER, PoWER, run_session
-from archer.experiments.batch import run_archer_batch, run_power_batch
-from archer.experiments.config import parse_config
-from archer.experiments.sweep import sweep
+from archer.learners.registry import learner_entry
+from archer.runs.grid import parse_config
+from archer.runs.session import run_sessions
+from archer.runs.sweep import sweep
 from archer.tasks import ArcheryTask, DragArcheryTask
 from archer.tasks.drag import reference_hit
+
+
+def batched(name: str) -> Callable[..., object]:
+    """The learner's batched runner, through the engine's entry point."""
+    return lambda tasks, theta0, seeds, trials: run_sessions(
+        tasks, learner_entry(name), theta0, seeds, trials
+    )
 
 
 def best_time(fn: Callable[[], object], repeat: int) -> float:
@@ -37,7 +45,7 @@ def best_time(fn: Callable[[], object], repeat: int) -> float:
 
 
 def near_solutions(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Shots around the solution set v_z = gD/(2 v_x), v_y = 0 (paper-spec §1.5)."""
+    """Shots around the solution set v_z = gD/(2 v_x), v_y = 0 of the drag-free task."""
     vx = rng.uniform(2.0, 9.0, n)
     vz = 9.81 * 2.2 / (2 * vx) + rng.uniform(-1.0, 1.0, n)
     return np.column_stack([vx, rng.uniform(-1.0, 1.0, n), vz])
@@ -102,8 +110,8 @@ def sessions(k: int, trials: int, repeat: int) -> list[tuple[str, str, float, st
     seeds = [np.random.SeedSequence(0, spawn_key=(i, 0)) for i in range(k)]
     rows = []
     for name, runner, cls in (
-        ("ARCHER", run_archer_batch, ARCHER),
-        ("PoWER", run_power_batch, PoWER),
+        ("ARCHER", batched("archer"), ARCHER),
+        ("PoWER", batched("power"), PoWER),
     ):
         seconds = best_time(lambda r=runner: r([task] * k, task.theta0, seeds, trials), repeat)
         target = "< 0.5 s" if name == "ARCHER" else ""
@@ -174,7 +182,7 @@ def sweep_speedup(n_seeds: int) -> list[tuple[str, str, float, str, str]]:
             "trials": 60,
             "chunk_size": 32,
             "learners": [{"name": "archer"}, {"name": "power"}],
-            "tasks": [{"variant": "drag", "grid": {"observation_std": [0.0, 0.005]}}],
+            "tasks": [{"preset": "drag", "grid": {"observation_std": [0.0, 0.005]}}],
         }
     )
     rows = []

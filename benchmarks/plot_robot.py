@@ -6,14 +6,11 @@ python benchmarks/plot_robot.py docs/img/robot_first_hit.csv docs/img/robot_firs
 
 from __future__ import annotations
 
+import argparse
 import csv
-import sys
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 ROWS = {
     ("simulation (velocity θ, no noise)", "archer"): ("ARCHER, simulation", "tab:blue", "-"),
@@ -31,7 +28,8 @@ def main(src: str, out: str) -> None:
             key = (row["scenario"], row["learner"])
             if key in firsts:
                 firsts[key].append(float(row["first_hit"]))
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = Figure(figsize=(7, 3.6))
+    ax = fig.add_subplot()
     bins = np.arange(0.5, 62.5, 1.0)
     for key, (label, color, style) in ROWS.items():
         values = np.minimum(np.array(firsts[key]), 61)  # never within 60 trials: drawn at 61
@@ -54,4 +52,8 @@ def main(src: str, out: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("csv", help="the CSV that bench_robot.py --csv wrote")
+    parser.add_argument("png", help="the figure to write")
+    args = parser.parse_args()
+    main(args.csv, args.png)

@@ -20,8 +20,8 @@ from hypothesis import strategies as st
 from journal_helpers import dump, run, shoot
 
 from archer import Session
-from archer.results.journal import JournalConflict, JournalError, session_path
 from archer.learners import Learner
+from archer.results.journal import JournalConflict, JournalError, session_path
 
 HELPER = Path(__file__).with_name("journal_helpers.py")
 SRC = Path(__file__).resolve().parents[2] / "src"

@@ -17,12 +17,16 @@ from archer.tasks import BowVariability, ControlNoise, DragArcheryTask, Observat
 
 def run_archer_batch(tasks, theta0, seeds, trials, stop_within=None, **options):
     assert learner_entry("archer").batched
-    return run_sessions(tasks, learner_entry("archer"), theta0, seeds, trials, stop_within, **options)
+    return run_sessions(
+        tasks, learner_entry("archer"), theta0, seeds, trials, stop_within, **options
+    )
 
 
 def run_power_batch(tasks, theta0, seeds, trials, stop_within=None, **options):
     assert learner_entry("power").batched
-    return run_sessions(tasks, learner_entry("power"), theta0, seeds, trials, stop_within, **options)
+    return run_sessions(
+        tasks, learner_entry("power"), theta0, seeds, trials, stop_within, **options
+    )
 
 
 def seeds(k):

@@ -55,7 +55,9 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, help="Root seed of every session."),
         jobs: int = typer.Option(-1, "--jobs", "-j", help="Workers (-1: all cores)."),
         task: list[str] = typer.Option(None, "--task", help="Only this task (repeatable)."),
-        learner: list[str] = typer.Option(None, "--learner", help="Only this learner (repeatable)."),
+        learner: list[str] = typer.Option(
+            None, "--learner", help="Only this learner (repeatable)."
+        ),
     ) -> None:
         """Every learner on every archery scenario with the same seeds: tables and curves."""
         from archer.reporting.figures import plot_task_curves

@@ -64,7 +64,9 @@ def register(app: typer.Typer) -> None:
         sessions: int = typer.Option(40, help="Sessions per learner (paper: 40)."),
         trials: int = typer.Option(60, help="Trials per session (paper: 60)."),
         seed: int = typer.Option(0, help="Root seed of every session's random stream."),
-        jobs: int = typer.Option(1, "--jobs", "-j", help="Workers (1: this process; -1: all cores)."),
+        jobs: int = typer.Option(
+            1, "--jobs", "-j", help="Workers (1: this process; -1: all cores)."
+        ),
     ) -> None:
         """Reproduce the paper's simulation: fig2.png, fig3.png, trials.csv, summary.json."""
         from archer.reporting.paper import write_paper_outputs

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+
 from archer.cli._common import run_study
 
 
@@ -95,4 +96,3 @@ def register(app: typer.Typer) -> None:
         with open_results(store) as db:
             rows = export_store_csv(db, csv)
         typer.echo(f"wrote {rows} trials to {csv}")
-

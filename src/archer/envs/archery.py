@@ -1,7 +1,7 @@
 """``ArcheryEnv``: one shot per episode, the 2-D hit as observation, R = exp(−‖hit‖) as reward.
 
-Layout after ecosystem.md §2.2–2.3: the task stays a pure problem object and the env is a thin
-shell around it. ``reset`` returns a zero observation (nothing has been shot yet) and the
+The task stays a pure problem object and the env is a thin shell around it (Gymnasium's own
+advice for wrapping a simulator). ``reset`` returns a zero observation (nothing has been shot yet) and the
 context in ``info``; ``step(θ)`` shoots once and ends the episode (``terminated=True``,
 ``truncated=False``). The noise of the noisy presets is drawn from ``env.np_random``, so
 ``reset(seed=s)`` fixes every draw that follows.
@@ -18,7 +18,7 @@ from gymnasium import spaces
 
 from archer._validation import Array, vector
 from archer.tasks.archery import ArcheryTask
-from archer.tasks.drag import DragArcheryTask
+from archer.tasks.presets import make_task
 from archer.tasks.robot import RobotPreset
 
 DEFAULT = ArcheryTask()  # the geometry every preset shares (face 0.5 m, success 5 cm)
@@ -26,13 +26,13 @@ OBS_LIMIT = 10.0  # metres; the never-reaching penalty (0, −10) m lies on the 
 VELOCITY_LOW = np.array([0.5, -5.0, -5.0])  # m/s: the nominal range of actions
 VELOCITY_HIGH = np.array([10.0, 5.0, 10.0])
 
+TASKS = {"clean": "paper", "noisy": "robot_velocity", "windy": "drag", "robot": "robot"}
+"""The task preset (:mod:`archer.tasks.presets`) behind each env preset."""
+
 PRESETS: dict[str, Callable[[np.random.Generator], Any]] = {
-    "clean": lambda rng: ArcheryTask(),
-    "noisy": lambda rng: RobotPreset().task(rng, hand_vector=False),
-    "windy": lambda rng: DragArcheryTask(),
-    "robot": lambda rng: RobotPreset().task(rng),
+    env: (lambda rng, task=task: make_task(task, rng)) for env, task in TASKS.items()
 }
-"""Task factories by preset name; each gets the env's ``np_random`` for its noise."""
+"""Task factories by env preset; each gets the env's ``np_random`` for its noise."""
 
 
 class ArcheryEnv(gym.Env[np.ndarray, np.ndarray]):

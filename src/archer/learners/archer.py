@@ -198,7 +198,7 @@ class ARCHER(Learner):
                 if cfg.tie_break:
                     past = batch.thetas[:, :n] if rows.size == k else batch.thetas[rows, :n]
                     diff = past - theta[:, None, :]
-                    # min ‖θ_i − θ_new‖ as the learner's norm: √ of the least Σ diff² (√ is monotone)
+                    # min ‖θ_i − θ_new‖ as the learner computes it: √ of the least Σ diff²
                     gap = np.sqrt(np.add.reduce(diff * diff, axis=-1).min(axis=1))
                     tied = np.flatnonzero(gap <= cfg.tie_tolerance)
                     if tied.size:

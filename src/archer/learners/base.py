@@ -16,7 +16,7 @@ from typing import Any, ClassVar, NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, SeedLike, brief, as_rng, vector
+from archer._validation import Array, SeedLike, as_rng, brief, vector
 
 RewardFn = Callable[[Array, Array], float]
 """``reward(feedback, target) -> float``; larger is better."""

@@ -146,9 +146,7 @@ def plot_task_curves(
     _save(fig, path)
 
 
-def plot_best_so_far(
-    curves: Sequence[tuple[str, Array, float]], path: Path, title: str
-) -> None:
+def plot_best_so_far(curves: Sequence[tuple[str, Array, float]], path: Path, title: str) -> None:
     """Median best-so-far truth distance per trial with the interquartile band, log scale.
 
     Args:

@@ -83,7 +83,10 @@ class Cell:
     @property
     def first_hits(self) -> Array:
         """Each session's first hit on the truth (``inf`` if none)."""
-        return np.array([np.inf if s["first_hit"] is None else s["first_hit"] for s in self.sessions], dtype=float)
+        return np.array(
+            [np.inf if s["first_hit"] is None else s["first_hit"] for s in self.sessions],
+            dtype=float,
+        )
 
     @property
     def best_so_far(self) -> Array:

@@ -32,7 +32,9 @@ def paper_summary(store: ResultsStore) -> dict[str, Any]:
     cells = {cell.learner: cell for cell in load_cells(store)}
     missing = {"power", "archer"} - set(cells)
     if missing:
-        raise StoreError(f"{str(store.path)!r} holds no {sorted(missing)[0]} sessions: not a paper study")
+        raise StoreError(
+            f"{str(store.path)!r} holds no {sorted(missing)[0]} sessions: not a paper study"
+        )
     learners: dict[str, Any] = {}
     for name in ("power", "archer"):
         cell = cells[name]
@@ -43,7 +45,11 @@ def paper_summary(store: ResultsStore) -> dict[str, Any]:
             last = int(hit) if np.isfinite(hit) else cell.budget
             rows = list(store.trials(s["session"]))[:last]
             fired_early += any("tie_breaks" in r.events for r in rows)
-        first = next(s for s in cell.sessions if s["seed_index"] == min(x["seed_index"] for x in cell.sessions))
+        first = next(
+            s
+            for s in cell.sessions
+            if s["seed_index"] == min(x["seed_index"] for x in cell.sessions)
+        )
         fig2_hit = bool(np.isfinite(hits[cell.sessions.index(first)]))
         fig2_trials = int(hits[cell.sessions.index(first)]) if fig2_hit else cell.budget
         learners[name] = {
@@ -60,7 +66,11 @@ def paper_summary(store: ResultsStore) -> dict[str, Any]:
             "sessions_tie_break_before_hit": fired_early,
         }
     return {
-        "config": {"sessions": len(cells["archer"].sessions), "trials": config["trials"], "seed": config["root_seed"]},
+        "config": {
+            "sessions": len(cells["archer"].sessions),
+            "trials": config["trials"],
+            "seed": config["root_seed"],
+        },
         "learners": learners,
         "speedup_median_first_hit": speedup(
             learners["power"]["median_first_hit"], learners["archer"]["median_first_hit"]

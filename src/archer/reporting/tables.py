@@ -90,7 +90,10 @@ def write_tables(
         writer = csv.writer(handle)
         writer.writerow([*COLUMNS, "safeguards"])
         for r in rows:
-            values = ["" if r[c] is None else repr(r[c]) if isinstance(r[c], float) else r[c] for c in COLUMNS]
+            values = [
+                "" if r[c] is None else repr(r[c]) if isinstance(r[c], float) else r[c]
+                for c in COLUMNS
+            ]
             safeguards = ";".join(f"{k}={v}" for k, v in sorted(r["safeguards"].items()))
             writer.writerow([*values, safeguards])
     write_json(paths[1], {**(extra or {}), "rows": list(rows)})
@@ -128,7 +131,13 @@ def nsweep_summary(cells: Sequence[Cell]) -> dict[str, Any]:
 def nsweep_markdown(summary: Mapping[str, Any]) -> str:
     """One row per noise × drag cell: mean first hit (solved %) per N, and the winning N."""
     ns = summary["n_values"]
-    head = ["drag", "obs noise", *(f"N = {n}" for n in ns), "best N", f"final d, N={ns[0]} / N={ns[-1]} [m]"]
+    head = [
+        "drag",
+        "obs noise",
+        *(f"N = {n}" for n in ns),
+        "best N",
+        f"final d, N={ns[0]} / N={ns[-1]} [m]",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for cell in summary["cells"]:
         by_n = cell["by_n"]

@@ -108,7 +108,9 @@ def read_trials_csv(path: str | Path) -> list[dict[str, Any]]:
         out = []
         for values in reader:
             row: dict[str, Any] = {
-                h: v for h, v in zip(header, values, strict=True) if not h.startswith(("theta_", "feedback_"))
+                h: v
+                for h, v in zip(header, values, strict=True)
+                if not h.startswith(("theta_", "feedback_"))
             }
             row["theta"] = tuple(float(values[i]) for i in theta_cols)
             fb = [values[i] for i in fb_cols]

@@ -61,7 +61,10 @@ CREATE TABLE sessions (
     max_theta_norm REAL NOT NULL,
     counters TEXT NOT NULL
 );
-CREATE TABLE timings (session INTEGER PRIMARY KEY REFERENCES sessions(session), wall_s REAL NOT NULL);
+CREATE TABLE timings (
+    session INTEGER PRIMARY KEY REFERENCES sessions(session),
+    wall_s REAL NOT NULL
+);
 CREATE TABLE trials (
     session INTEGER NOT NULL REFERENCES sessions(session),
     trial INTEGER NOT NULL,
@@ -155,7 +158,9 @@ class ResultsStore:
         if exists:
             _check_header(self.path)
         elif not self.path.parent.is_dir():
-            raise OSError(f"cannot create {str(self.path)!r}: folder {str(self.path.parent)!r} is missing")
+            raise OSError(
+                f"cannot create {str(self.path)!r}: folder {str(self.path.parent)!r} is missing"
+            )
         if exists:
             self._check_format()
         mode = "ro" if readonly else ("rw" if exists else "rwc")
@@ -309,7 +314,9 @@ class ResultsStore:
     def notes(self) -> dict[str, Any]:
         """Every note, by key."""
         return {
-            k.removeprefix("note:"): json.loads(v) for k, v in self.meta().items() if k.startswith("note:")
+            k.removeprefix("note:"): json.loads(v)
+            for k, v in self.meta().items()
+            if k.startswith("note:")
         }
 
     # ------------------------------------------------------------------ sessions

@@ -18,9 +18,9 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike
+from archer.learners.base import Learner
 from archer.learners.registry import make_learner
 from archer.runs.session import SessionResult, run_session
-from archer.learners.base import Learner
 from archer.tasks.base import Task
 
 

@@ -37,7 +37,7 @@ class SessionResult:
     thetas: Array
     feedback: Array
     distances: Array
-    reached: Array
+    reached: NDArray[np.bool_]
     target: Array
     counters: dict[str, int] = field(default_factory=dict)
     events: tuple[tuple[str, ...], ...] = ()
@@ -162,9 +162,7 @@ def sessions_from_batch(
     out = []
     for i, n in enumerate(batch.counts.tolist()):
         fired = {event: mask[i, :n] for event, mask in batch.fired.items()}
-        events = tuple(
-            tuple(event for event, mask in fired.items() if mask[t]) for t in range(n)
-        )
+        events = tuple(tuple(event for event, mask in fired.items() if mask[t]) for t in range(n))
         counters = {event: int(mask.sum()) for event, mask in fired.items() if mask.any()}
         last = np.linalg.norm(batch.feedback[i, n - 1] - batch.target)  # run_session's test
         stopped = stop_within is not None and bool(last < stop_within)

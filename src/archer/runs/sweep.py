@@ -116,14 +116,14 @@ def sweep(
         with ResultsStore(path, create=True) as db:
             db.claim(cfg.name, cfg.normalised, cfg.config_hash)
             done = db.done()
-            missing = {s.entry.name: s.entry.requires for s in cfg.sessions if not s.entry.available}
+            missing = {
+                s.entry.name: s.entry.requires for s in cfg.sessions if not s.entry.available
+            }
             unavailable = {name: req[1] for name, req in missing.items() if req is not None}
             if unavailable:
                 db.note("unavailable", unavailable)
             pending = [
-                s
-                for s in cfg.sessions
-                if s.index not in done and s.entry.name not in unavailable
+                s for s in cfg.sessions if s.index not in done and s.entry.name not in unavailable
             ]
             if done and pending and not resume:
                 raise StoreError(
@@ -132,7 +132,9 @@ def sweep(
                     f"{len(pending)}"
                 )
             if pending:
-                for records in _execute(chunks(pending, cfg.chunk_size), cfg, n_jobs, backend, dask_scheduler):
+                for records in _execute(
+                    chunks(pending, cfg.chunk_size), cfg, n_jobs, backend, dask_scheduler
+                ):
                     db.write(records)
                     stored += len(records)
                     if progress is not None:
@@ -224,7 +226,9 @@ def run_job(
     """Run the sessions of one job (one cell) and return what the store records of them."""
     first = job[0]
     seeds = [session_seeds(root_seed, s.task, s.seed_index) for s in job]
-    tasks = [s.task_preset.make(seed.task, **s.task_options) for s, seed in zip(job, seeds, strict=True)]
+    tasks = [
+        s.task_preset.make(seed.task, **s.task_options) for s, seed in zip(job, seeds, strict=True)
+    ]
     theta0: Any = tasks[0].theta0  # type: ignore[attr-defined]
     start = perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):

@@ -96,7 +96,7 @@ class NoiseWrapper(ABC):
 
 
 class ObservationNoise(NoiseWrapper):
-    """Feedback observed with Gaussian error: r̃ = r + σ_r ε ("measurement uncertainties", [CE §4.2]).
+    """Feedback observed with Gaussian error: r̃ = r + σ_r ε ([CE §4.2]'s "measurement").
 
     A shot that never reached the target keeps its penalty feedback unchanged (the noise is still
     drawn, so the stream does not depend on which shots reach).
@@ -156,7 +156,7 @@ class ControlNoise(ExecutionNoise):
 
 
 class BowVariability(ExecutionNoise):
-    """Per-shot bow gain: the executed θ is g·θ, g = exp(σ_g ε) ("physical bow variability", [CE §4.2]).
+    """Per-shot bow gain: the executed θ is g·θ, g = exp(σ_g ε) ([CE §4.2]'s "bow variability").
 
     The gain scales the launch velocity (in both θ modes), so the speed varies by about σ_g
     relative from shot to shot and the direction stays; the log-normal form [ours] keeps g > 0.

@@ -24,8 +24,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners.peers._replay import ReplayLearner, require
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
+from archer.learners.peers._replay import ReplayLearner, require
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,9 @@
 
 DFO-LS (``dfols``, GPL-3, so the optional extra ``dfols``) minimises ‖r(θ)‖² by a derivative-free
 Gauss–Newton trust-region method on a linear interpolation model of the residual *vector*: the
-closest relative of ARCHER: both fit a linear model of the feedback vector from past trials. It is a function, ``dfols.solve(objfun, x0)``,
-that calls ``objfun`` itself. The adapter inverts the control:
+closest relative of ARCHER, since both fit a linear model of the feedback vector from past
+trials. It is a function, ``dfols.solve(objfun, x0)``, that calls ``objfun`` itself. The
+adapter inverts the control:
 
 1. ``solve`` runs on a worker thread; its ``objfun(x)`` hands x to ``ask`` through a queue and
    blocks until ``tell`` hands back the feedback minus the target (the residual vector).
