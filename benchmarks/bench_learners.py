@@ -37,7 +37,7 @@ def main() -> None:
         cells = {r["task"]: r["ms_per_session"] for r in rows if r["learner"] == name}
         print(f"{name:<15}" + "".join(f"{cells[s]:>15.1f}" for s in SCENARIOS))
     for name, extra in outcome.unavailable.items():
-        print(f"{name:<15}  skipped: pip install \"archer[{extra}]\"")
+        print(f'{name:<15}  skipped: pip install "archer[{extra}]"')
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 The paper: 5 trials in simulation, about 10 on the real robot (ARCHER, Kormushev & Caldwell
 §4.2); PoWER 19 in simulation (one typical run each, their Fig. 2). Here: ``--sessions``
-sessions of 60 trials per row, first hit = first trial whose *measured* hit is within 5 cm of the centre (what the
-experimenter sees); "aim" = first trial whose commanded θ would hit within 5 cm without noise.
+sessions of 60 trials per row, first hit = first trial whose *measured* hit is within 5 cm of
+the centre (what the experimenter sees); "aim" = first trial whose commanded θ would hit within
+5 cm without noise.
 
 Run from the source checkout:
 

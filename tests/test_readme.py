@@ -1,19 +1,36 @@
-"""The README's example does what the README says it prints."""
+"""The examples of the README and of docs/own-system.md do what they say they print."""
 
 import re
 from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_readme_example_prints_what_it_claims(capsys):
-    text = README.read_text()
-    block = text.split("## ARCHER on your own function")[1].split("```python")[1].split("```")[0]
-    exec(compile(block, "README example", "exec"), {})
-    first_hit, last = capsys.readouterr().out.split()
-    claimed = re.search(r"# prints: (\d+) ([0-9.e+-]+)", block)
+def run_block(path, heading, capsys):
+    text = path.read_text()
+    block = text.split(heading)[1].split("```python")[1].split("```")[0]
+    exec(compile(block, f"{path.name} example", "exec"), {})
+    claimed = re.search(r"# prints: (.+)", block)
     assert claimed is not None
-    assert int(first_hit) == int(claimed.group(1))
-    assert float(last) == pytest.approx(float(claimed.group(2)), rel=0.1)
+    return capsys.readouterr().out.split(), claimed.group(1).split()
+
+
+def test_the_readme_example_prints_what_it_claims(capsys):
+    printed, claimed = run_block(ROOT / "README.md", "## Aim your own system", capsys)
+    assert printed == claimed
+
+
+def test_the_own_system_example_prints_what_it_claims(capsys):
+    doc = ROOT / "docs" / "own-system.md"
+    printed, claimed = run_block(doc, "## Your own function, one call", capsys)
+    assert int(printed[0]) == int(claimed[0])
+    assert float(printed[1]) == pytest.approx(float(claimed[1]), rel=0.1)
+
+
+def test_the_readme_is_a_front_page():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 300
+    for page in re.findall(r"\(docs/([a-z-]+\.md)\)", text):
+        assert (ROOT / "docs" / page).is_file(), page

@@ -6,13 +6,15 @@ shows the bad value, so that a NaN never travels silently into the maths.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 SeedLike = int | np.random.Generator | np.random.SeedSequence | None
+T = TypeVar("T")
 
 
 def as_rng(seed: SeedLike) -> np.random.Generator:
@@ -70,6 +72,21 @@ def at_least(value: int, minimum: int, name: str) -> None:
         raise TypeError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
         raise ValueError(f"{name} must be at least {minimum}, got {value}")
+
+
+def new_name(name: Any, table: Mapping[str, Any], what: str, replace: bool) -> None:
+    """Check a name about to be registered in ``table`` (the learner registry, the task presets)."""
+    if not isinstance(name, str) or not name.strip() or name != name.strip():
+        raise ValueError(f"a {what} name must be a non-empty string without spaces, got {name!r}")
+    if name in table and not replace:
+        raise ValueError(f"{what} {name!r} is already registered (pass replace=True)")
+
+
+def lookup(table: Mapping[str, T], name: Any, what: str) -> T:
+    """``table[name]``, or a ``ValueError`` that lists the registered names."""
+    if not isinstance(name, str) or name not in table:
+        raise ValueError(f"unknown {what} {name!r}; choose one of {', '.join(table)}")
+    return table[name]
 
 
 def brief(arr: Any) -> str:

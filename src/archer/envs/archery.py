@@ -1,14 +1,15 @@
 """``ArcheryEnv``: one shot per episode, the 2-D hit as observation, R = exp(−‖hit‖) as reward.
 
 The task stays a pure problem object and the env is a thin shell around it (Gymnasium's own
-advice for wrapping a simulator). ``reset`` returns a zero observation (nothing has been shot yet) and the
-context in ``info``; ``step(θ)`` shoots once and ends the episode (``terminated=True``,
+advice for wrapping a simulator). ``reset`` returns a zero observation (nothing has been shot
+yet) and the context in ``info``; ``step(θ)`` shoots once and ends the episode (``terminated=True``,
 ``truncated=False``). The noise of the noisy presets is drawn from ``env.np_random``, so
 ``reset(seed=s)`` fixes every draw that follows.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -26,11 +27,16 @@ OBS_LIMIT = 10.0  # metres; the never-reaching penalty (0, −10) m lies on the 
 VELOCITY_LOW = np.array([0.5, -5.0, -5.0])  # m/s: the nominal range of actions
 VELOCITY_HIGH = np.array([10.0, 5.0, 10.0])
 
+
+def _task(name: str, rng: np.random.Generator) -> Any:
+    return make_task(name, rng)
+
+
 TASKS = {"clean": "paper", "noisy": "robot_velocity", "windy": "drag", "robot": "robot"}
 """The task preset (:mod:`archer.tasks.presets`) behind each env preset."""
 
 PRESETS: dict[str, Callable[[np.random.Generator], Any]] = {
-    env: (lambda rng, task=task: make_task(task, rng)) for env, task in TASKS.items()
+    env: functools.partial(_task, name) for env, name in TASKS.items()
 }
 """Task factories by env preset; each gets the env's ``np_random`` for its noise."""
 
@@ -112,7 +118,8 @@ def make_vec(
     """``gym.make_vec`` with same-step autoreset, so that every ``step`` shoots in every env.
 
     With gymnasium's default (next-step autoreset) every second ``step`` would only reset the
-    finished one-shot episodes, ignore the actions and return reward 0 (ecosystem.md §2.2).
+    finished one-shot episodes, ignore the actions and return reward 0 (Gymnasium's autoreset
+    modes, ``gymnasium.vector.AutoresetMode``).
     With same-step autoreset the returned observation is already the next episode's (zeros):
     the hits are in ``info["final_obs"]`` and ``info["final_info"]["hit"]``.
     """

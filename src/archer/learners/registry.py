@@ -22,7 +22,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from archer._validation import SeedLike
+from archer._validation import SeedLike, lookup, new_name
 from archer.learners.archer import ARCHER
 from archer.learners.base import Learner
 from archer.learners.peers import CMAES, DFOLS
@@ -113,10 +113,7 @@ def register_learner(
     Returns:
         The new entry.
     """
-    if not isinstance(name, str) or not name.strip() or name != name.strip():
-        raise ValueError(f"a learner name must be a non-empty string without spaces, got {name!r}")
-    if name in _ENTRIES and not replace:
-        raise ValueError(f"learner {name!r} is already registered (pass replace=True)")
+    new_name(name, _ENTRIES, "learner", replace)
     if not (isinstance(cls, type) and issubclass(cls, Learner)):
         raise TypeError(f"learner {name!r} must be a Learner subclass, got {cls!r}")
     cls.Config(**options)  # a bad option fails here, naming the field
@@ -127,9 +124,7 @@ def register_learner(
 
 def learner_entry(name: str) -> LearnerEntry:
     """The entry called ``name``; ``ValueError`` listing the registered names otherwise."""
-    if not isinstance(name, str) or name not in _ENTRIES:
-        raise ValueError(f"unknown learner {name!r}; choose one of {', '.join(_ENTRIES)}")
-    return _ENTRIES[name]
+    return lookup(_ENTRIES, name, "learner")
 
 
 def learner_names() -> list[str]:

@@ -16,7 +16,7 @@ one fix for each failure measured on the archery task (README, "Benchmark"):
    without noise the nearest trials decide (ARCHER's secant step); with noise many shots are
    averaged. A ridge pulls J towards its previous estimate, so shots that cluster within the
    noise cannot turn it into garbage.
-3. **Geometry check.** Three trials span only a plane of θ (paper-spec §3.2). If the fitted map
+3. **Geometry check.** Three trials span only a plane of θ (N = 3 in d = 3). If the fitted map
    is ill-conditioned (σ_min / σ_max of J below ``min_conditioning``), the plane nearly contains
    the direction the feedback is blind to; the next trial is then a probe along the direction
    the trials have explored least, instead of a long step on a bad plane.
@@ -160,7 +160,7 @@ def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: 
     """The least-norm Gauss–Newton step to the model's solution, cut to length ``radius``.
 
     δ = J⁺ (r_T − a) is the smallest change of θ whose predicted outcome is the target (the
-    affine form of ARCHER's Eq. 6, paper-spec §3.2); if ‖δ‖ > radius it is scaled back. Should
+    affine form of ARCHER's Eq. 6); if ‖δ‖ > radius it is scaled back. Should
     δ overflow (a vanishing J), its direction is taken from J scaled to unit size instead, so the
     step is always finite.
     """
@@ -321,7 +321,7 @@ class RobustARCHER(Learner):
         """An unexplored unit θ-direction to probe if the fitted map is ill-posed, else ``None``.
 
         Ill-posed: σ_min / σ_max of J is below ``min_conditioning``. Few trials span only a
-        plane of θ (paper-spec §3.2), and a plane that nearly contains the direction the
+        plane of θ, and a plane that nearly contains the direction the
         feedback is blind to gives exactly this; the cure is a probe along the direction the
         trials have explored least. Once every direction is explored, no more probes.
         """

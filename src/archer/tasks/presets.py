@@ -41,7 +41,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from archer._validation import SeedLike
+from archer._validation import SeedLike, lookup, new_name
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.base import Task
 from archer.tasks.drag import DragArcheryTask
@@ -113,10 +113,7 @@ def register_task(
     **options: Any,
 ) -> TaskPreset:
     """Register ``build(seed, **options) -> Task`` under ``name``, with ``options`` fixed."""
-    if not isinstance(name, str) or not name.strip() or name != name.strip():
-        raise ValueError(f"a task name must be a non-empty string without spaces, got {name!r}")
-    if name in _PRESETS and not replace:
-        raise ValueError(f"task {name!r} is already registered (pass replace=True)")
+    new_name(name, _PRESETS, "task", replace)
     if not callable(build):
         raise TypeError(f"the builder of task {name!r} must be callable, got {build!r}")
     preset = TaskPreset(name, build, tuple(sorted(options.items())), description)
@@ -126,9 +123,7 @@ def register_task(
 
 def task_preset(name: str) -> TaskPreset:
     """The preset called ``name``; ``ValueError`` listing the registered names otherwise."""
-    if not isinstance(name, str) or name not in _PRESETS:
-        raise ValueError(f"unknown task {name!r}; choose one of {', '.join(_PRESETS)}")
-    return _PRESETS[name]
+    return lookup(_PRESETS, name, "task")
 
 
 def task_names() -> list[str]:
