@@ -27,6 +27,7 @@ from archer import run_session
 from archer.learners.registry import make_learner
 from archer.runs.seeds import session_seeds
 from archer.tasks.archery import ArcheryTask
+from archer.tasks.noise import noiseless_outcome
 from archer.tasks.robot import RobotPreset
 
 TRIALS, RADIUS = 60, 0.05
@@ -61,7 +62,7 @@ def one_session(
         task, make_learner(learner, task.theta0, seed=seeds.learner, **options), TRIALS
     )
     measured = result.first_hit(RADIUS)
-    clean = task.noiseless(result.thetas) if preset is not None else task.evaluate(result.thetas)
+    clean = noiseless_outcome(task, result.thetas)
     aims = np.flatnonzero(clean.distance < RADIUS)
     return (np.inf if measured is None else measured), (aims[0] + 1.0 if aims.size else np.inf)
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from archer import ARCHER, ArcheryTask, PoWER, run_session
 from archer.learners import ARCHERConfig, PoWERConfig
-from archer.learners._batch import insert_sorted, row_norms
+from archer.learners.batched import insert_sorted, row_norms
 from archer.learners.registry import learner_entry
 from archer.runs.session import run_sessions
 from archer.tasks import BowVariability, ControlNoise, DragArcheryTask, ObservationNoise

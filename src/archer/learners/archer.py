@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners._batch import Batch, BatchEvaluate, BatchTrials, insert_sorted
+from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
 from archer.learners.base import Learner
 
 
@@ -167,7 +167,7 @@ class ARCHER(Learner):
 
         Args:
             evaluate: ``evaluate(rows, thetas) -> (feedback, reached)`` for the sessions
-                ``rows`` (:mod:`archer.learners._batch`).
+                ``rows`` (:mod:`archer.learners.batched`).
             theta0: the common start.
             seeds: one seed per session.
             trials: the budget of each session.

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners._batch import Batch, BatchEvaluate, BatchTrials, insert_sorted
+from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 
 
