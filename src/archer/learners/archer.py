@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
 from archer.learners.base import Learner
+from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
 
 
 def archer_step(

@@ -24,8 +24,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
+from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
 
 
 def power_update(mean: Array, thetas: Array, returns: Array, n_best: int) -> Array:

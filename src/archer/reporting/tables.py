@@ -77,6 +77,23 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], descriptions: Mapping[str,
     return "\n".join(lines)
 
 
+def summary_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """One table, tasks down and learners across: mean first hit (solved %) of each cell."""
+    learners = list(dict.fromkeys(r["learner"] for r in rows))
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    cell = {(r["task"], r["learner"]): r for r in rows}
+    lines = ["| task | " + " | ".join(learners) + " |", "|---|" + "---:|" * len(learners)]
+    for task in tasks:
+        values = []
+        for learner in learners:
+            r = cell.get((task, learner))
+            values.append(
+                "" if r is None else f"{r['mean_first_hit']:.2f} ({100 * r['solved']:.1f}%)"
+            )
+        lines.append(f"| {task} | " + " | ".join(values) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def write_tables(
     rows: Sequence[Mapping[str, Any]],
     out: Path,
@@ -98,7 +115,8 @@ def write_tables(
             writer.writerow([*values, safeguards])
     write_json(paths[1], {**(extra or {}), "rows": list(rows)})
     with atomic_write(paths[2]) as handle:
-        handle.write(markdown_table(rows, descriptions))
+        handle.write("Mean first hit (solved within the budget):\n\n" + summary_markdown(rows))
+        handle.write("\n" + markdown_table(rows, descriptions))
     return paths
 
 

@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from archer._validation import Array, SeedLike, at_least, positive
-from archer.learners.batched import BatchTrials
 from archer.learners.base import Learner
+from archer.learners.batched import BatchTrials
 from archer.learners.registry import LearnerEntry
 from archer.tasks.base import Task, as_task
 from archer.tasks.noise import evaluate_each

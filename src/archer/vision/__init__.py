@@ -1,6 +1,6 @@
 """Feedback from a camera: the hit of an arrow on an archery face, in metres, from a photo.
 
-After the real robot's detector [RAS13 §7.4, paper-spec §1.4]: two Gaussian mixtures in YUV
+After the real robot's detector [RAS13 §7.4]: two Gaussian mixtures in YUV
 space (face and arrow tip), pixel likelihoods → masks → the face's outline with its perspective
 undone → hit = tip centre − face centre, scaled by the known face diameter. A renderer makes test
 images with exact ground truth. Needs the ``vision`` extra (opencv-python-headless,

@@ -1,6 +1,6 @@
 """Colour models: two Gaussian mixtures in YUV space, one for the face, one for the arrow tip.
 
-After the real robot's detector [RAS13 §7.4, paper-spec §1.4]: "two separate GMM models are fitted
+After the real robot's detector [RAS13 §7.4]: "two separate GMM models are fitted
 to represent the target's and arrow's color characteristics in YUV color space", and pixels are
 filtered by their likelihood under each model. Not published, so ours: the face model is the
 union of one small mixture per ring colour (each component keeps its colour, so the rings can be

@@ -1,6 +1,6 @@
 """Find the face and the arrow tip in a photo and return the hit in metres on the target plane.
 
-Pipeline (paper-spec §1.4; the geometry is ours):
+Pipeline (after [RAS13 §7.4]; the geometry is ours):
 
 1. Classify every pixel with the colour models (:mod:`archer.vision.colour`).
 2. Around the gold-red-blue region (the face's chromatic part, which locates it), for each ring
