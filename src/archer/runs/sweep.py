@@ -9,7 +9,7 @@ Every command that runs many sessions (``archer sweep``, ``benchmark``, ``n-swee
 2. Split the pending sessions into jobs of at most ``chunk_size`` sessions of one cell; a job runs
    them with :func:`~archer.runs.session.run_sessions` (the learner's batched runner where it has
    one, which gives the same numbers), with BLAS held to one thread (tiny matrices run about 15×
-   faster so than on a contended pool).
+   faster that way than on a contended pool).
 3. Run the jobs with joblib: ``loky`` across local cores (default), ``sequential`` in this
    process, or ``dask`` on a ``distributed`` cluster (a scheduler address or a local cluster).
    Results come back as jobs finish and this process writes each job's sessions in one
