@@ -1,9 +1,8 @@
-"""Helpers shared by the journal tests (and run as the child process of the kill tests)."""
+"""Helpers shared by the journal tests (the kill tests run ``run`` in a forked child)."""
 
 from __future__ import annotations
 
 import sqlite3
-import sys
 import time
 from pathlib import Path
 
@@ -36,11 +35,3 @@ def run(path: Path, trials: int, seed: int = 7, pause: float = 0.0) -> Session:
         session.record(shoot(theta))
         print(f"recorded {session.pending_trial - 1}", flush=True)
     return session
-
-
-if __name__ == "__main__":  # child process: python journal_helpers.py PATH TRIALS PAUSE [hold]
-    journal, total, pause = Path(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
-    run(journal, total, pause=pause).close()
-    if len(sys.argv) > 4:  # stop between a record and the next θ, until killed
-        print("READY", flush=True)
-        time.sleep(60)

@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,14 +24,54 @@ from archer import Session
 from archer.learners import Learner
 from archer.results.journal import JournalConflict, JournalError, session_path
 
-HELPER = Path(__file__).with_name("journal_helpers.py")
-SRC = Path(__file__).resolve().parents[2] / "src"
 
+class _Child:
+    """A forked child that runs ``journal_helpers.run`` and reports on a pipe (a cheap Popen).
 
-def _child(path: Path, trials: int, pause: float, *extra: str) -> subprocess.Popen[str]:
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
-    args = [sys.executable, str(HELPER), str(path), str(trials), str(pause), *extra]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, text=True, env=env)
+    Forking from the test process skips the interpreter start and the imports a fresh process
+    would pay for each of the many kills below.
+    """
+
+    def __init__(self, path: Path, trials: int, pause: float, hold: bool = False) -> None:
+        read, write = os.pipe()
+        self.pid = os.fork()
+        if self.pid == 0:  # the child: run, report, never return into pytest
+            os.close(read)
+            code = 0
+            try:
+                sys.stdout = os.fdopen(write, "w", buffering=1)
+                run(path, trials, pause=pause).close()
+                if hold:  # stop between a record and the next θ, until killed
+                    print("READY", flush=True)
+                    time.sleep(60)
+            except BaseException:
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(write)
+        self.stdout = os.fdopen(read, "r")
+        self.returncode: int | None = None
+
+    def wait(self, timeout: float) -> int:
+        deadline = time.monotonic() + timeout
+        while self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+            elif time.monotonic() >= deadline:
+                raise subprocess.TimeoutExpired("journal child", timeout)
+            else:
+                time.sleep(0.001)
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        os.kill(self.pid, sig)
+
+    def communicate(self) -> tuple[str, None]:
+        out = self.stdout.read()
+        self.stdout.close()
+        self.wait(60)
+        return out, None
 
 
 def test_the_pending_theta_is_stored_and_shown_again_until_recorded(tmp_path):
@@ -59,7 +100,7 @@ def test_sigkill_between_record_and_next_loses_nothing(tmp_path):
     with run(straight, 6) as s:
         theta7 = s.next_theta()
     run(straight, 10).close()
-    child = _child(killed, 6, 0.0, "hold")
+    child = _Child(killed, 6, 0.0, hold=True)
     assert child.stdout is not None
     assert "READY" in [line.strip() for line in iter(child.stdout.readline, "READY\n")] + ["READY"]
     child.send_signal(signal.SIGKILL)
@@ -80,7 +121,7 @@ def test_sigkill_at_random_moments_loses_nothing(tmp_path):
     rng = np.random.default_rng(0)
     kills, done = 0, []
     while len(done) < total:
-        child = _child(killed, total, 0.005)  # >= 5 ms a trial: <= 10 trials per run
+        child = _Child(killed, total, 0.005)  # >= 5 ms a trial: <= 10 trials per run
         assert child.stdout is not None
         assert child.stdout.readline().strip() == "START"
         try:
