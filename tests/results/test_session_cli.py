@@ -101,7 +101,7 @@ BAD_STARTS = [
     (["--target", "1"], "--target must be two numbers"),
     (["--learner", "sgd"], "unknown learner 'sgd'"),
     (["--seed", "-3"], "seed must be non-negative"),
-    (["--option", "n_bets=4"], "unexpected keyword argument 'n_bets'"),
+    (["--option", "n_bets=4"], "has no field 'n_bets'; valid fields: n_best"),
     (["--option", "n_best=1"], "n_best must be at least 2, got 1"),
     (["--option", "n_best"], "--option must be KEY=VALUE, got 'n_best'"),
 ]

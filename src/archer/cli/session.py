@@ -77,20 +77,13 @@ def _numbers(text: str, option: str) -> list[float]:
     return values
 
 
-def _option(text: str) -> tuple[str, Any]:
-    """Parse ``KEY=VALUE``; VALUE is an int, a float, true/false, or else kept as text."""
+def _option(text: str) -> tuple[str, str]:
+    """Split ``KEY=VALUE``; the learner's typed parser (:mod:`archer.learners.options`) converts
+    VALUE by the field's type."""
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ValueError(f"--option must be KEY=VALUE, got {text!r}")
-    parsed: Any = value.strip()
-    if parsed.lower() in ("true", "false"):
-        return key.strip(), parsed.lower() == "true"
-    for kind in (int, float):
-        try:
-            return key.strip(), kind(parsed)
-        except ValueError:
-            pass
-    return key.strip(), parsed
+    return key.strip(), value.strip()
 
 
 def _fmt(values: Any) -> str:
@@ -129,7 +122,7 @@ def start(
     goal = None if target is None else _numbers(target, "--target")
     if goal is not None and len(goal) != 2:
         raise ValueError(f"--target must be two numbers X,Y, got {len(goal)}: {target!r}")
-    options = dict(_option(text) for text in option or [])
+    options: dict[str, Any] = dict(_option(text) for text in option or [])
     path = session_path(name, directory)
     with Session.create(
         path, learner=learner, theta0=start_theta, target=goal, seed=seed, **options

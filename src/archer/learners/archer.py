@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike
 from archer._validation import Array, SeedLike, at_least, positive
 from archer.learners.base import Learner
 from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
+from archer.learners.options import make_config
 
 
 def archer_step(
@@ -175,7 +176,7 @@ class ARCHER(Learner):
             stop_within: a session stops at its first trial closer than this to the target.
             **options: :class:`ARCHERConfig` fields.
         """
-        cfg = ARCHERConfig(**options)
+        cfg = make_config(ARCHERConfig, options)
         batch = Batch(evaluate, theta0, seeds, trials, target, stop_within)
         k, width = batch.size, cfg.n_best
         order = np.zeros((k, width), dtype=int)

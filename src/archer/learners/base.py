@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, as_rng, brief, vector
+from archer.learners.options import make_config
 
 RewardFn = Callable[[Array, Array], float]
 """``reward(feedback, target) -> float``; larger is better."""
@@ -66,7 +67,7 @@ class Learner(ABC):
     ) -> None:
         if config is not None and options:
             raise TypeError("pass hyper-parameters either as config= or as keywords, not both")
-        self.config = config if config is not None else self.Config(**options)
+        self.config = config if config is not None else make_config(self.Config, options)
         if not isinstance(self.config, self.Config):
             raise TypeError(
                 f"config must be a {self.Config.__name__}, got {type(self.config).__name__}"

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 from archer._validation import Array, SeedLike, at_least, positive
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
+from archer.learners.options import make_config
 
 
 def power_update(mean: Array, thetas: Array, returns: Array, n_best: int) -> Array:
@@ -161,7 +162,7 @@ class PoWER(ScalarLearner):
         also Kober's variance over the ``variance_best`` best trials. Arguments as
         :meth:`archer.learners.ARCHER.run_batch`; ``options`` are :class:`PoWERConfig` fields.
         """
-        cfg = PoWERConfig(**options)
+        cfg = make_config(PoWERConfig, options)
         batch = Batch(evaluate, theta0, seeds, trials, target, stop_within)
         k, d = batch.size, batch.theta0.size
         mean = np.tile(batch.theta0, (k, 1))

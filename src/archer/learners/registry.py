@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 from archer._validation import SeedLike, lookup, new_name
 from archer.learners.archer import ARCHER
 from archer.learners.base import Learner
+from archer.learners.options import make_config
 from archer.learners.peers import CMAES, DFOLS
 from archer.learners.pibb import PIBB
 from archer.learners.power import PoWER
@@ -116,7 +117,7 @@ def register_learner(
     new_name(name, _ENTRIES, "learner", replace)
     if not (isinstance(cls, type) and issubclass(cls, Learner)):
         raise TypeError(f"learner {name!r} must be a Learner subclass, got {cls!r}")
-    cls.Config(**options)  # a bad option fails here, naming the field
+    make_config(cls.Config, options)  # a bad option fails here, naming the field
     entry = LearnerEntry(name, cls, tuple(sorted(options.items())), description, requires)
     _ENTRIES[name] = entry
     return entry

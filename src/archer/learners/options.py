@@ -1,0 +1,128 @@
+"""The one typed parser of hyper-parameters: Python keywords, ``--option KEY=VALUE`` and TOML.
+
+A learner's hyper-parameters are the fields of its frozen ``Config`` dataclass. Whatever the
+source, every value goes through :func:`make_config`, which converts it by the field's
+annotation and refuses anything else with a message naming the field, the value and the type
+it expects:
+
+- ``bool``: a bool, or the text ``true`` / ``false`` (any case); nothing else (not ``"no"``,
+  not ``1``), since ``bool("false")`` is true;
+- ``int``: an integer (not a bool), or the text of one;
+- ``float``: an integer or a float (not a bool), or the text of a number;
+- ``X | None``: ``None`` or the text ``none`` / ``null``, else as ``X``;
+- ``tuple[X, ...]`` / ``tuple[X, Y]``: a list or tuple (or comma-separated text) of such values;
+- ``str``: a string; any other annotation: the value as it is.
+
+An unknown field is refused with the list of the valid ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+import numpy as np
+
+C = TypeVar("C")
+_TEXT_BOOLS = {"true": True, "false": False}
+_TEXT_NONE = ("none", "null")
+
+
+def make_config(config_cls: type[C], options: Mapping[str, Any]) -> C:
+    """Build ``config_cls`` (a dataclass) from ``options``, each converted by its field's type.
+
+    Raises:
+        TypeError: an unknown field (the message lists the valid ones), or a value of the
+            wrong type (naming the field, the value and the expected type).
+        ValueError: what the config's own checks refuse (``__post_init__``).
+    """
+    if not dataclasses.is_dataclass(config_cls):
+        return config_cls(**options)
+    fields = [f.name for f in dataclasses.fields(config_cls) if f.init]
+    unknown = sorted(set(options) - set(fields))
+    if unknown:
+        raise TypeError(
+            f"{config_cls.__name__} has no field {unknown[0]!r}; valid fields: {', '.join(fields)}"
+        )
+    try:
+        hints = typing.get_type_hints(config_cls)
+    except Exception:  # an annotation that cannot be resolved: no conversion, as given
+        hints = {}
+    values = {
+        key: convert(value, hints.get(key, Any), f"{config_cls.__name__}.{key}")
+        for key, value in options.items()
+    }
+    return config_cls(**values)
+
+
+def convert(value: Any, kind: Any, name: str) -> Any:
+    """``value`` converted to the annotation ``kind`` (module docstring), naming ``name``."""
+    origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if origin in (typing.Union, types.UnionType):
+        if value is None or (isinstance(value, str) and value.strip().lower() in _TEXT_NONE):
+            if type(None) in args:
+                return None
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) == 1:
+            return convert(value, rest[0], name)
+        return value
+    if origin is tuple:
+        return _tuple(value, args, name)
+    if kind is bool:
+        return _bool(value, name)
+    if kind is int:
+        return _int(value, name)
+    if kind is float:
+        return _float(value, name)
+    if kind is str and not isinstance(value, str):
+        raise TypeError(f"{name} must be a string, got {value!r}")
+    return value
+
+
+def _bool(value: Any, name: str) -> bool:
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, str) and value.strip().lower() in _TEXT_BOOLS:
+        return _TEXT_BOOLS[value.strip().lower()]
+    raise TypeError(f"{name} must be a boolean (true or false), got {value!r}")
+
+
+def _int(value: Any, name: str) -> int:
+    if isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
+        return int(value)
+    if isinstance(value, str):
+        try:
+            return int(value.strip())
+        except ValueError:
+            pass
+    raise TypeError(f"{name} must be an integer, got {value!r}")
+
+
+def _float(value: Any, name: str) -> float:
+    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    ):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value.strip())
+        except ValueError:
+            pass
+    raise TypeError(f"{name} must be a number, got {value!r}")
+
+
+def _tuple(value: Any, args: tuple[Any, ...], name: str) -> tuple[Any, ...]:
+    items = [p for p in value.split(",") if p.strip()] if isinstance(value, str) else value
+    if not isinstance(items, list | tuple):
+        raise TypeError(f"{name} must be a list of values, got {value!r}")
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(convert(v, args[0], f"{name}[{i}]") for i, v in enumerate(items))
+    if args and len(items) != len(args):
+        raise TypeError(f"{name} must have {len(args)} values, got {value!r}")
+    kinds = args or (Any,) * len(items)
+    return tuple(
+        convert(v, k, f"{name}[{i}]") for i, (v, k) in enumerate(zip(items, kinds, strict=True))
+    )
