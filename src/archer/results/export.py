@@ -2,7 +2,9 @@
 
 Every file is written through :func:`atomic_write`: to a temporary name in the same folder,
 flushed to disk, then moved into place (``os.replace``), so a crash never leaves a half-written
-file under the final name and an existing file is replaced only by a complete one.
+file under the final name and an existing file is replaced only by a complete one. It never
+replaces an SQLite file (a results store or a session journal), and every export refuses an
+output that is its own input (:func:`refuse_same_file`, links resolved).
 
 One CSV convention for every export (a results store, a session journal, ``trials.csv`` of the
 reproduction): one row per trial, the cell's columns first (if any), then ``session``,
@@ -21,7 +23,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-from archer.results.store import ResultsStore, StoreError, TrialRow
+from archer.results.store import SQLITE_MAGIC, ResultsStore, StoreError, TrialRow
 
 
 @contextmanager
@@ -32,6 +34,7 @@ def atomic_write(path: str | Path) -> Iterator[IO[str]]:
         OSError: naming ``path`` (not the temporary file) when it cannot be written.
     """
     path = Path(path)
+    refuse_database(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         handle = open(tmp, "w", newline="", encoding="utf-8")
@@ -46,6 +49,20 @@ def atomic_write(path: str | Path) -> Iterator[IO[str]]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def refuse_database(path: Path) -> None:
+    """Refuse to replace an SQLite file (a results store, a session journal) by a text file."""
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(len(SQLITE_MAGIC))
+    except OSError:  # missing or unreadable: nothing to protect, or the write names the error
+        return
+    if head == SQLITE_MAGIC:
+        raise StoreError(
+            f"refusing to write {str(path)!r}: it is an SQLite database (an archer store or "
+            "journal?); choose another file name"
+        )
 
 
 def trial_header(d: int, m: int, cells: Sequence[str] = (), extra: Sequence[str] = ()) -> list[str]:
