@@ -26,7 +26,7 @@ from joblib import Parallel, delayed
 from archer import ARCHER, ArcheryTask, run_session
 from archer.runs.camera import run_camera_session
 from archer.vision import VisionError, default_model, detect
-from archer.vision.render import random_rendering
+from archer.vision.scenes import random_rendering
 
 ROOT_SEED = 2026
 

@@ -10,6 +10,6 @@ pytest.importorskip("sklearn")
 @pytest.fixture(scope="session")
 def seeded_set():
     """24 renders of the benchmark's distribution (random pose, lighting, noise, hit)."""
-    from archer.vision.render import random_rendering
+    from archer.vision.scenes import random_rendering
 
     return [random_rendering(np.random.SeedSequence(5, spawn_key=(i,))) for i in range(24)]

@@ -12,7 +12,8 @@ from archer.vision.colour import (
     default_model,
     training_pixels,
 )
-from archer.vision.render import GOLD, Camera, random_rendering, render
+from archer.vision.render import GOLD, Camera, render
+from archer.vision.scenes import random_rendering
 
 
 def _subsample(pixels, n=1500, seed=0):

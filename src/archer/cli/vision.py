@@ -45,7 +45,7 @@ def render_cmd(
 
     from archer._validation import at_least
     from archer.vision.colour import label_path
-    from archer.vision.render import random_rendering
+    from archer.vision.scenes import random_rendering
 
     at_least(count, 1, "count")
     out_dir.mkdir(parents=True, exist_ok=True)

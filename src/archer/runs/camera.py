@@ -26,7 +26,8 @@ from archer.tasks.archery import ArcheryTask
 from archer.vision.colour import ColourModel
 from archer.vision.detect import DetectorConfig, detect
 from archer.vision.errors import VisionError
-from archer.vision.render import Camera, Scene, random_conditions, render
+from archer.vision.render import Camera, Scene, render
+from archer.vision.scenes import random_conditions
 
 DEMO_SIZE = (1280, 960)
 

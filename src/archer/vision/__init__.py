@@ -28,9 +28,11 @@ from archer.vision.errors import (
     TargetNotFound,
     VisionError,
 )
-from archer.vision.render import Camera, Conditions, Rendering, Scene, random_rendering, render
+from archer.vision.render import Arrow, Camera, Conditions, Rendering, Scene, render
+from archer.vision.scenes import Sample, make_set, random_rendering
 
 __all__ = [
+    "Arrow",
     "ArrowNotFound",
     "ArrowOffFace",
     "BlankImage",
@@ -42,6 +44,7 @@ __all__ = [
     "ImageError",
     "MultipleArrows",
     "Rendering",
+    "Sample",
     "Scene",
     "TargetNotFound",
     "VisionError",
@@ -49,6 +52,7 @@ __all__ = [
     "check_image",
     "default_model",
     "detect",
+    "make_set",
     "random_rendering",
     "read_image",
     "render",

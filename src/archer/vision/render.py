@@ -1,4 +1,4 @@
-"""Test images: a 10-zone archery face with arrows, seen by a pinhole camera, with exact truth.
+"""Test images: an archery face with arrows, seen by a pinhole camera, with exact truth.
 
 World frame (as :mod:`archer.tasks.archery`): x forward towards the target, y lateral, z up,
 right-handed, so **+y is the archer's left**. The face lies in the plane x = D with its centre at
@@ -7,19 +7,22 @@ convention as the archery task's feedback. The camera stands near the archer and
 +lateral appears to the *left* of the centre in the image and +vertical *above* it.
 
 Pixel coordinates: (u, v) = (column, row) of the pixel centre, v downwards; the principal point
-is the image centre ((w − 1)/2, (h − 1)/2).
+is the image centre ((w − 1)/2, (h − 1)/2) plus the camera's ``principal_offset`` (a cropped
+photo), and a radial lens distortion ``k1`` bends straight lines.
 
 The face follows World Archery's colours, from the centre out: gold, red, blue, black, white,
-two zones each (10 zones of equal width). Dividing lines are drawn inside each colour (black,
-white in the black zones); the colour boundaries themselves carry no line [ours]. The face is
-pinned on a square boss in front of a wall. An arrow is a shaft sticking out of the plane at the
-hit point, with purple fletching, and a fluorescent green flat tip (a suction-cup tip) on the face.
-The image is rendered with 2×2 supersampling, then lit unevenly, blurred, given sensor noise and
-JPEG-compressed.
+two zones each (10 zones of equal width), in the scene's (printer's) colours. Dividing lines are
+drawn inside each colour and, optionally, on the colour boundaries. The face is printed on square
+paper (or cut round) and pinned on a square straw or foam boss in front of a wall, with old holes,
+pins, an optional ArUco marker and grass below. An arrow is a shaft sticking out of the plane at
+the hit point with three vanes and a nock; its style says which part is coloured
+(:data:`ARROW_STYLES`). The image is rendered with supersampling, then lit unevenly (with a
+glare spot), blurred, mosaicked through a Bayer filter, given sensor noise and JPEG-compressed.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import cv2
@@ -41,35 +44,90 @@ CLASS_NAMES = {
     WHITE: "white",
     TIP: "tip",
 }
+RGB = tuple[float, float, float]
 
 # sRGB colours (0–255); World Archery's face colours, approximate [ours].
-FACE_RGB = {
+FACE_RGB: dict[int, RGB] = {
     GOLD: (253, 214, 0),
     RED: (227, 30, 36),
     BLUE: (0, 160, 223),
     BLACK: (35, 31, 32),
     WHITE: (246, 246, 242),
 }
-TIP_RGB = (40, 230, 60)
-SHAFT_RGB = (55, 55, 60)
-FLETCH_RGB = (150, 50, 190)
-BOSS_RGB = (196, 164, 116)
-WALL_RGB = (118, 126, 104)
+TIP_RGB: RGB = (40, 230, 60)
+SHAFT_RGB: RGB = (55, 55, 60)
+FLETCH_RGB: RGB = (150, 50, 190)
+BOSS_RGB: RGB = (196, 164, 116)
+WALL_RGB: RGB = (118, 126, 104)
+PAPER_RGB: RGB = (244, 244, 238)
+GRASS_RGB: RGB = (70, 140, 50)
+# Which part of an arrow carries the bright colour: the flat tip on the face, the nock only, none.
+ARROW_STYLES = ("tip", "nock", "plain")
+
+# Paint ids of the plane (indices into the palette).
+_BOSS, _WALL, _LINE_DARK, _LINE_LIGHT, _PAPER, _GRASS, _PIN, _HOLE, _MARK_K, _MARK_W = range(7, 17)
+
+
+@dataclass(frozen=True)
+class Arrow:
+    """How an arrow looks (metres, sRGB 0–255).
+
+    Attributes:
+        style: which part is coloured, one of :data:`ARROW_STYLES`.
+        tip_rgb: colour of the flat tip (``tip``) or of the nock (``nock``).
+        shaft_rgb: shaft colour.
+        vane_rgb: colour of the three vanes.
+        nock_rgb: nock colour when the style is not ``nock``.
+        length: visible shaft length out of the face.
+        diameter: shaft diameter.
+        vane_length: length of the vanes along the shaft.
+        vane_height: how far each vane stands off the shaft.
+    """
+
+    style: str = "tip"
+    tip_rgb: RGB = TIP_RGB
+    shaft_rgb: RGB = SHAFT_RGB
+    vane_rgb: RGB = FLETCH_RGB
+    nock_rgb: RGB = (230, 230, 230)
+    length: float = 0.5
+    diameter: float = 0.007
+    vane_length: float = 0.08
+    vane_height: float = 0.012
+
+    def __post_init__(self) -> None:
+        if self.style not in ARROW_STYLES:
+            raise ValueError(f"arrow style must be one of {ARROW_STYLES}, got {self.style!r}")
+        for name in ("length", "diameter", "vane_length", "vane_height"):
+            positive(getattr(self, name), f"arrow {name}")
 
 
 @dataclass(frozen=True)
 class Scene:
-    """What stands in front of the camera (metres).
+    """What stands in front of the camera (metres, sRGB 0–255).
 
     Attributes:
         distance: D, the target plane is x = D (the archery task's 2.2 m).
         target_height: h, height of the face centre above the launch point.
-        face_diameter: outer diameter of the face (0.5 m, [CE Fig. 4]).
+        face_diameter: outer diameter of the face (0.5 m, [CE Fig. 4]; World Archery prints
+            0.4, 0.6, 0.8 and 1.22 m).
         boss_size: side of the square boss behind the face.
         tip_diameter: diameter of the flat coloured arrow tip.
-        shaft_length: visible length of the shaft out of the face.
-        shaft_diameter: shaft diameter.
+        shaft_length: visible length of the shaft out of the face (of the default arrow).
+        shaft_diameter: shaft diameter (of the default arrow).
         line_width: width of the dividing lines inside each colour.
+        boundary_line_width: width of the lines on the colour boundaries (0: none).
+        face_rgb: the five ring colours, gold … white (a printer's rendering of them).
+        paper_size: side of the square paper the face is printed on (0: a face cut round).
+        paper_rgb: paper colour.
+        boss_rgb: boss colour.
+        boss_texture: relative amplitude of the boss's texture (straw ≈ 0.15, foam ≈ 0.03).
+        wall_rgb: colour behind the boss.
+        grass_level: vertical coordinate below which grass grows (``None``: no grass).
+        pins: (lateral, vertical) of the pins holding the paper, metres.
+        pin_rgb: colour of the pins' heads.
+        holes: (lateral, vertical) of old arrow holes, metres.
+        marker: ArUco marker (id, lateral, vertical, side) of the 4×4 dictionary, or ``None``.
+        arrow: how the arrows look (default :class:`Arrow` with this scene's shaft sizes).
     """
 
     distance: float = 2.2
@@ -80,6 +138,19 @@ class Scene:
     shaft_length: float = 0.5
     shaft_diameter: float = 0.007
     line_width: float = 0.002
+    boundary_line_width: float = 0.0
+    face_rgb: tuple[RGB, RGB, RGB, RGB, RGB] = tuple(FACE_RGB[c] for c in RING_CLASSES)  # type: ignore[assignment]
+    paper_size: float = 0.0
+    paper_rgb: RGB = PAPER_RGB
+    boss_rgb: RGB = BOSS_RGB
+    boss_texture: float = 0.06
+    wall_rgb: RGB = WALL_RGB
+    grass_level: float | None = None
+    pins: tuple[tuple[float, float], ...] = ()
+    pin_rgb: RGB = (220, 40, 40)
+    holes: tuple[tuple[float, float], ...] = ()
+    marker: tuple[int, float, float, float] | None = None
+    arrow: Arrow | None = None
 
     def __post_init__(self) -> None:
         for name in (
@@ -91,18 +162,28 @@ class Scene:
             "shaft_diameter",
         ):
             positive(getattr(self, name), name)
-        positive(self.line_width, "line_width", allow_zero=True)
+        for name in ("line_width", "boundary_line_width", "paper_size", "boss_texture"):
+            positive(getattr(self, name), name, allow_zero=True)
         finite_array(self.target_height, "target_height")
+        if np.shape(self.face_rgb) != (5, 3):
+            raise ValueError(f"face_rgb must hold five RGB colours, got {self.face_rgb!r}")
 
     @property
     def centre(self) -> Array:
         """World position of the face centre."""
         return np.array([self.distance, 0.0, self.target_height])
 
+    @property
+    def arrow_look(self) -> Arrow:
+        """The arrows' look: ``arrow``, or the default one with this scene's shaft sizes."""
+        if self.arrow is not None:
+            return self.arrow
+        return Arrow(length=self.shaft_length, diameter=self.shaft_diameter)
+
 
 @dataclass(frozen=True)
 class Camera:
-    """A pinhole camera: square pixels, principal point at the image centre, no distortion.
+    """A pinhole camera with square pixels and an optional radial lens distortion.
 
     Attributes:
         position: world position (x, y, z), metres; near the archer (x ≈ 0).
@@ -112,7 +193,10 @@ class Camera:
         height: image height, pixels.
         pan_deg: extra turn to the left about the vertical, degrees.
         tilt_deg: extra pitch upwards, degrees.
-        roll_deg: roll about the optical axis, degrees; the detector assumes 0 (a level camera).
+        roll_deg: roll about the optical axis, degrees (positive: the image turns clockwise).
+        k1: radial distortion: a pixel at normalised radius r_d sees the ray of the undistorted
+            point x_d (1 + k1 r_d²) (negative: pincushion, positive: barrel).
+        principal_offset: the principal point's offset from the image centre, pixels (a crop).
     """
 
     position: tuple[float, float, float] = (0.2, -0.5, 0.3)
@@ -123,6 +207,8 @@ class Camera:
     pan_deg: float = 0.0
     tilt_deg: float = 0.0
     roll_deg: float = 0.0
+    k1: float = 0.0
+    principal_offset: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         vector(self.position, "camera position", size=3)
@@ -132,7 +218,10 @@ class Camera:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 16:
                 raise ValueError(f"camera {name} must be an integer of at least 16, got {value!r}")
-        finite_array([self.pan_deg, self.tilt_deg, self.roll_deg], "camera angles")
+        finite_array([self.pan_deg, self.tilt_deg, self.roll_deg, self.k1], "camera angles")
+        vector(self.principal_offset, "principal_offset", size=2)
+        if abs(self.k1) > 0.5:
+            raise ValueError(f"camera k1 must lie in [-0.5, 0.5], got {self.k1}")
         if np.linalg.norm(np.subtract(self.look_at, self.position)) == 0:
             raise ValueError("camera look_at must differ from its position")
 
@@ -158,11 +247,28 @@ class Camera:
         """The 3×3 matrix K."""
         return np.array(
             [
-                [self.focal_px, 0.0, (self.width - 1) / 2],
-                [0.0, self.focal_px, (self.height - 1) / 2],
+                [self.focal_px, 0.0, (self.width - 1) / 2 + self.principal_offset[0]],
+                [0.0, self.focal_px, (self.height - 1) / 2 + self.principal_offset[1]],
                 [0.0, 0.0, 1.0],
             ]
         )
+
+    def distort(self, pixels: Array) -> Array:
+        """Distorted pixel positions of ideal (pinhole) ones, shape ``(..., 2)``."""
+        if self.k1 == 0:
+            return np.asarray(pixels, float)
+        c = self.intrinsics()[:2, 2]
+        xu = (np.asarray(pixels, float) - c) / self.focal_px
+        xd = xu.copy()
+        for _ in range(20):  # fixed point of x_d = x_u / (1 + k1 |x_d|²)
+            xd = xu / (1 + self.k1 * np.sum(xd**2, axis=-1, keepdims=True))
+        return xd * self.focal_px + c
+
+    def undistort(self, pixels: Array) -> Array:
+        """Ideal (pinhole) pixel positions of distorted ones: inverse of :meth:`distort`."""
+        c = self.intrinsics()[:2, 2]
+        xd = (np.asarray(pixels, float) - c) / self.focal_px
+        return xd * (1 + self.k1 * np.sum(xd**2, axis=-1, keepdims=True)) * self.focal_px + c
 
     def project(self, points: ArrayLike) -> Array:
         """Pixel coordinates (u, v) of world points, shape ``(..., 3) -> (..., 2)``."""
@@ -170,10 +276,10 @@ class Camera:
         if np.any(cam[..., 2] <= 1e-6):
             raise ValueError("a point to project lies behind the camera")
         pix = cam @ self.intrinsics().T
-        return pix[..., :2] / pix[..., 2:]
+        return self.distort(pix[..., :2] / pix[..., 2:])
 
     def plane_homography(self, scene: Scene) -> Array:
-        """Homography from face coordinates (lateral, vertical, 1) metres to pixels."""
+        """Homography from face coordinates (lateral, vertical, 1) metres to ideal pixels."""
         rot = self.rotation()
         columns = [rot[:, 1], rot[:, 2], rot @ (scene.centre - np.asarray(self.position))]
         return self.intrinsics() @ np.stack(columns, axis=1)
@@ -189,8 +295,14 @@ class Conditions:
         vignetting: relative darkening at the corners.
         white_balance: gains of the (R, G, B) channels.
         noise_std: std of the additive Gaussian sensor noise, grey levels.
-        blur_sigma: std of the Gaussian blur, pixels (0: none).
+        blur_sigma: std of the Gaussian (defocus) blur, pixels (0: none).
         jpeg_quality: JPEG quality 1–100, or ``None`` for a lossless image.
+        motion_blur: (length in pixels, angle in degrees) of a linear motion blur.
+        glare: (strength 0–1, u, v as fractions of the image, radius as a fraction) of a
+            bright spot added to the image, or ``None``.
+        bayer: pass the image through an RGGB Bayer mosaic and OpenCV's demosaicing.
+        light_direction: the light's direction (world, x > 0) that casts the arrows' shadows.
+        shadow: how much light the shadow takes away (0: no shadow).
     """
 
     gain: float = 1.0
@@ -200,6 +312,11 @@ class Conditions:
     noise_std: float = 2.0
     blur_sigma: float = 0.6
     jpeg_quality: int | None = 90
+    motion_blur: tuple[float, float] = (0.0, 0.0)
+    glare: tuple[float, float, float, float] | None = None
+    bayer: bool = False
+    light_direction: tuple[float, float, float] = (1.0, -0.3, -0.5)
+    shadow: float = 0.0
 
     def __post_init__(self) -> None:
         positive(self.gain, "gain")
@@ -212,6 +329,17 @@ class Conditions:
         q = self.jpeg_quality
         if q is not None and (isinstance(q, bool) or not isinstance(q, int) or not 1 <= q <= 100):
             raise ValueError(f"jpeg_quality must be an integer in 1..100 or None, got {q!r}")
+        positive(
+            vector(self.motion_blur, "motion_blur", size=2)[0],
+            "motion_blur length",
+            allow_zero=True,
+        )
+        if vector(self.light_direction, "light_direction", size=3)[0] <= 0:
+            raise ValueError(
+                f"light_direction must point at the target (x > 0), got {self.light_direction}"
+            )
+        if not 0 <= self.shadow < 1:
+            raise ValueError(f"shadow must lie in [0, 1), got {self.shadow}")
 
 
 @dataclass(frozen=True, eq=False)  # array fields: compare by identity
@@ -222,12 +350,13 @@ class Rendering:
         image: the photo, ``uint8`` BGR (OpenCV's order), shape ``(h, w, 3)``.
         labels: per-pixel class before lighting and noise, ``uint8`` ``(h, w)``: 0 other,
             1 gold, 2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 255 unlabelled (a dividing
-            line, or a pixel across a boundary). The label format read by
+            line, a coloured nock, or a pixel across a boundary). The label format read by
             :func:`archer.vision.colour.calibrate`.
         hits: the arrows' hit points (lateral, vertical), metres, shape ``(k, 2)``.
         centre_px: pixel position of the face centre.
         tips_px: pixel positions of the hit points, shape ``(k, 2)``.
-        plane_to_image: homography from (lateral, vertical, 1) metres to pixels.
+        plane_to_image: homography from (lateral, vertical, 1) metres to ideal pixels (before
+            the lens distortion).
     """
 
     image: NDArray[np.uint8]
@@ -246,33 +375,87 @@ def _zone_class(radius: Array, face_radius: float) -> NDArray[np.uint8]:
     return cls
 
 
-def _arrow_polygons(
-    hit: Array, direction: Array, scene: Scene, camera: Camera
-) -> list[tuple[Array, tuple[int, int, int], int]]:
-    """Image polygons of one arrow's shaft and fletching, far part first, with colour and label."""
+def _perpendiculars(axis: Array) -> tuple[Array, Array]:
+    """Two unit vectors perpendicular to ``axis`` and to each other."""
+    a = axis / np.linalg.norm(axis)
+    e1 = np.cross(a, [0.0, 0.0, 1.0])
+    if np.linalg.norm(e1) < 1e-6:
+        e1 = np.cross(a, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(a, e1)
+
+
+Polygon = tuple[Array, RGB, int]
+
+
+def _arrow_polygons(hit: Array, direction: Array, scene: Scene, camera: Camera) -> list[Polygon]:
+    """Image polygons of one arrow (shaft in pieces, vanes, nock), far part first."""
+    arrow = scene.arrow_look
     point = scene.centre + np.array([0.0, hit[0], hit[1]])
     back = -direction / np.linalg.norm(direction)
     rot = camera.rotation()
 
-    def quad(start: float, stop: float, width: float) -> Array:
-        a, b = point + start * back, point + stop * back
-        axis_img = camera.project(b) - camera.project(a)
-        normal = np.array([-axis_img[1], axis_img[0]]) / max(np.linalg.norm(axis_img), 1e-9)
-        corners = []
-        for end in (a, b):
-            depth = float(rot[2] @ (end - np.asarray(camera.position)))
-            half = 0.5 * width * camera.focal_px / depth
-            centre = camera.project(end)
-            corners.append((centre + half * normal, centre - half * normal))
-        (a1, a2), (b1, b2) = corners
-        return np.array([a1, b1, b2, a2])
+    def tube(start: float, stop: float, width: float, rgb: RGB, label: int) -> list[Polygon]:
+        pieces = []
+        edges = np.linspace(start, stop, max(2, int(np.ceil((stop - start) / 0.05)) + 1))
+        for s0, s1 in itertools.pairwise(edges):
+            a, b = point + s0 * back, point + s1 * back
+            axis_img = camera.project(b) - camera.project(a)
+            normal = np.array([-axis_img[1], axis_img[0]]) / max(np.linalg.norm(axis_img), 1e-9)
+            corners = []
+            for end in (a, b):
+                depth = float(rot[2] @ (end - np.asarray(camera.position)))
+                half = 0.5 * width * camera.focal_px / depth
+                centre = camera.project(end)
+                corners.append((centre + half * normal, centre - half * normal))
+            (a1, a2), (b1, b2) = corners
+            pieces.append((np.array([a1, b1, b2, a2]), rgb, label))
+        return pieces
 
-    length = scene.shaft_length
-    fletch = min(0.12, 0.3 * length)
-    return [
-        (quad(0.0, length, scene.shaft_diameter), SHAFT_RGB, OTHER),
-        (quad(length - fletch, length, 2.2 * scene.tip_diameter / 2), FLETCH_RGB, OTHER),
-    ]
+    length = arrow.length
+    nock_len = min(0.02, 0.1 * length)
+    vane_stop = length - nock_len - 0.01
+    vane_start = max(vane_stop - arrow.vane_length, 0.3 * length)
+    out = tube(0.0, length - nock_len, arrow.diameter, arrow.shaft_rgb, OTHER)
+    e1, e2 = _perpendiculars(back)
+    for k in range(3):  # three vanes at 120°, each a flat trapezoid off the shaft
+        a = 2 * np.pi * k / 3 + 0.4
+        off = np.cos(a) * e1 + np.sin(a) * e2
+        r0 = arrow.diameter / 2
+        corners = [
+            point + vane_start * back + r0 * off,
+            point + (vane_start + 0.35 * (vane_stop - vane_start)) * back + arrow.vane_height * off,
+            point + vane_stop * back + arrow.vane_height * off,
+            point + vane_stop * back + r0 * off,
+        ]
+        out.append((camera.project(np.array(corners)), arrow.vane_rgb, OTHER))
+    nock = arrow.tip_rgb if arrow.style == "nock" else arrow.nock_rgb
+    label = IGNORE if arrow.style == "nock" else OTHER
+    out += tube(length - nock_len, length, 1.3 * arrow.diameter, nock, label)
+    depth = np.array(
+        [rot[2] @ (p - np.asarray(camera.position)) for p in (point, point + length * back)]
+    )
+    return out if depth[1] < depth[0] else out[::-1]
+
+
+def _shadow_polygon(
+    hit: Array, direction: Array, scene: Scene, camera: Camera, light: Array
+) -> Array:
+    """Image polygon of an arrow's shadow on the plane (a wedge from the entry point)."""
+    arrow = scene.arrow_look
+    point = scene.centre + np.array([0.0, hit[0], hit[1]])
+    back = -direction / np.linalg.norm(direction)
+    far = point + arrow.length * back
+    s = (scene.distance - far[0]) / light[0]
+    end = far + s * light  # the nock's shadow on the plane
+    axis = end - point
+    if np.linalg.norm(axis) < 1e-6:
+        return np.zeros((0, 2))
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= max(np.linalg.norm(side), 1e-9)
+    w0, w1 = 0.5 * arrow.diameter, 1.5 * arrow.vane_height
+    corners = [point + w0 * side, end + w1 * side, end - w1 * side, point - w0 * side]
+    return camera.project(np.array(corners))
 
 
 def render(
@@ -284,20 +467,24 @@ def render(
     arrow_directions: ArrayLike | None = None,
     seed: SeedLike = None,
     supersample: int = 2,
+    texture_seed: SeedLike = None,
 ) -> Rendering:
     """Render the face with arrows stuck at ``hits`` and return the image with its truth.
 
     Args:
         hits: hit points (lateral, vertical) in metres, shape ``(2,)`` or ``(k, 2)``; ``None``
-            or an empty array for a face without an arrow.
-        scene: the face, boss and arrow sizes (default :class:`Scene`).
+            or an empty array for a face without an arrow. Later arrows are drawn over earlier
+            ones.
+        scene: the face, boss and arrow looks (default :class:`Scene`).
         camera: the camera (default :class:`Camera`).
         conditions: lighting, noise, blur and JPEG (default :class:`Conditions`).
         arrow_directions: each arrow's flight direction at impact, world (x, y, z), shape
             ``(3,)`` or ``(k, 3)``, x > 0; default (4, 0, −2.7), a descending arrow near the
             archery task's solution.
-        seed: seed of the textures and the sensor noise.
+        seed: seed of the sensor noise, and of the textures unless ``texture_seed`` is given.
         supersample: samples per pixel along each axis.
+        texture_seed: seed of the boss's and wall's textures (two photos of one scene share
+            them).
 
     Returns:
         The :class:`Rendering`.
@@ -320,29 +507,51 @@ def render(
 
     s, w, h = supersample, camera.width, camera.height
     plane_to_image = camera.plane_homography(scene)
-    colour, labels = _render_plane(plane_to_image, hit_arr, scene, camera, s, rng)
+    tex_rng = rng if texture_seed is None else as_rng(texture_seed)
+    colour, labels = _render_plane(plane_to_image, hit_arr, scene, camera, s, tex_rng)
+    light = np.asarray(conditions.light_direction, float)
+    light /= np.linalg.norm(light)
+    if conditions.shadow > 0 and len(hit_arr):
+        shade = np.zeros(labels.shape, np.float32)
+        for hit, direction in zip(hit_arr, dirs, strict=True):
+            poly = _shadow_polygon(hit, direction, scene, camera, light)
+            if len(poly):
+                cv2.fillConvexPoly(shade, _fixed(poly, s), 1.0, lineType=cv2.LINE_AA, shift=4)
+        soft = np.asarray(cv2.GaussianBlur(shade, (0, 0), 1.0 * s), np.float32)
+        colour *= (1 - conditions.shadow * np.clip(soft, 0, 1))[..., None]
     for hit, direction in zip(hit_arr, dirs, strict=True):
         for poly, rgb, label in _arrow_polygons(hit, direction, scene, camera):
-            pts = np.round(((poly + 0.5) * s - 0.5) * 16).astype(np.int32)
-            cv2.fillConvexPoly(colour, pts, rgb, lineType=cv2.LINE_AA, shift=4)
-            cv2.fillConvexPoly(labels, pts, label, shift=4)
+            pts = _fixed(poly, s)
+            cv2.fillPoly(colour, [pts], rgb, lineType=cv2.LINE_AA, shift=4)
+            cv2.fillPoly(labels, [pts], label, shift=4)
     small = np.asarray(cv2.resize(colour, (w, h), interpolation=cv2.INTER_AREA), np.float32)
     image = _expose(small, conditions, rng)
-    tips = _apply(plane_to_image, hit_arr) if hit_arr.size else np.zeros((0, 2))
+    tips = camera.distort(_apply(plane_to_image, hit_arr)) if hit_arr.size else np.zeros((0, 2))
     return Rendering(
         image=image,
         labels=_downsample_labels(labels, s),
         hits=hit_arr.copy(),
-        centre_px=_apply(plane_to_image, np.zeros((1, 2)))[0],
+        centre_px=camera.distort(_apply(plane_to_image, np.zeros((1, 2))))[0],
         tips_px=tips,
         plane_to_image=plane_to_image,
     )
+
+
+def _fixed(poly: Array, s: int) -> NDArray[np.int32]:
+    """Polygon corners in the supersampled image as OpenCV's 4-bit fixed point."""
+    return np.round(((poly + 0.5) * s - 0.5) * 16).astype(np.int32)
 
 
 def _apply(homography: Array, points: Array) -> Array:
     """Apply a homography to points of shape ``(n, 2)``."""
     p = np.c_[points, np.ones(len(points))] @ homography.T
     return p[:, :2] / p[:, 2:]
+
+
+def _marker_bits(marker_id: int) -> NDArray[np.uint8]:
+    """The 6×6 cells (border included) of marker ``marker_id`` of ArUco's 4×4_50 dictionary."""
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    return np.asarray(cv2.aruco.generateImageMarker(dictionary, marker_id, 6), np.uint8)
 
 
 def _render_plane(
@@ -355,8 +564,15 @@ def _render_plane(
 ) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
     """Colour and labels of the plane x = D at ``s``× resolution (every pixel sees the plane)."""
     w, h = camera.width * s, camera.height * s
-    uu = ((np.arange(w, dtype=np.float32) + 0.5) / s - 0.5)[None, :]
-    vv = ((np.arange(h, dtype=np.float32) + 0.5) / s - 0.5)[:, None]
+    uu: NDArray[np.floating] = np.broadcast_to(
+        ((np.arange(w, dtype=np.float32) + 0.5) / s - 0.5)[None, :], (h, w)
+    )
+    vv: NDArray[np.floating] = np.broadcast_to(
+        ((np.arange(h, dtype=np.float32) + 0.5) / s - 0.5)[:, None], (h, w)
+    )
+    if camera.k1 != 0:
+        ideal = camera.undistort(np.stack([uu, vv], -1)).astype(np.float32)
+        uu, vv = ideal[..., 0], ideal[..., 1]
     inv = np.linalg.inv(plane_to_image).astype(np.float32)
     den = inv[2, 0] * uu + inv[2, 1] * vv + inv[2, 2]
     if np.any(den <= 0):  # den = 1/depth of the plane point seen by the pixel
@@ -365,27 +581,60 @@ def _render_plane(
     ver = (inv[1, 0] * uu + inv[1, 1] * vv + inv[1, 2]) / den
     radius = np.hypot(lat, ver)
     face_r = scene.face_diameter / 2
-    paint = _zone_class(radius, face_r)  # 0 outside, 1..5 colours; then 6 tip, 7 boss, 8 wall
-    on_boss = (np.abs(lat) <= scene.boss_size / 2) & (np.abs(ver) <= scene.boss_size / 2)
-    paint[paint == OTHER] = np.where(on_boss[paint == OTHER], 7, 8)
-    if scene.line_width > 0:  # zone boundaries inside one colour: 9 black line, 10 white line
-        zone = radius / (face_r / 10)
-        k = np.rint(zone)
+    paint = _zone_class(radius, face_r)  # 0 outside, 1..5 colours; then 6 tip, 7.. scene
+    outside = paint == OTHER
+    half = scene.boss_size / 2
+    on_boss = (np.abs(lat) <= half) & (np.abs(ver) <= half)
+    paint[outside] = np.where(on_boss[outside], _BOSS, _WALL)
+    if scene.grass_level is not None:
+        paint[(ver < scene.grass_level) & (paint == _WALL)] = _GRASS
+    if scene.paper_size > 0:
+        p = scene.paper_size / 2
+        paint[outside & (np.abs(lat) <= p) & (np.abs(ver) <= p)] = _PAPER
+    zone = radius / (face_r / 10)
+    k = np.rint(zone)
+    if scene.line_width > 0:  # zone boundaries inside one colour: black line, white in black
         on_line = (
             (k % 2 == 1) & (k <= 9) & (np.abs(zone - k) < scene.line_width / 2 / (face_r / 10))
         )
-        paint[on_line] = np.where(k[on_line] == 7, 10, 9)
-    for hit in hits:
-        paint[np.hypot(lat - hit[0], ver - hit[1]) <= scene.tip_diameter / 2] = TIP
+        paint[on_line] = np.where(k[on_line] == 7, _LINE_LIGHT, _LINE_DARK)
+    if scene.boundary_line_width > 0:  # colour boundaries: dark, light between black and white
+        on_line = (k % 2 == 0) & (k >= 2) & (k <= 10)
+        on_line &= np.abs(zone - k) < scene.boundary_line_width / 2 / (face_r / 10)
+        paint[on_line] = np.where(k[on_line] == 8, _LINE_LIGHT, _LINE_DARK)
+    if scene.marker is not None:
+        mid, mx, my, side = scene.marker
+        bits = _marker_bits(int(mid))
+        a, b = ((mx + side / 2) - lat) / side, ((my + side / 2) - ver) / side  # +lat: image left
+        inside = (a >= 0) & (a < 1) & (b >= 0) & (b < 1)
+        cells = bits[(b[inside] * 6).astype(int), (a[inside] * 6).astype(int)]
+        paint[inside] = np.where(cells > 127, _MARK_W, _MARK_K)
+    dots = [(c, 0.0035, _HOLE) for c in scene.holes]  # old holes: dark dots 7 mm across
+    dots += [(c, 0.006, _PIN) for c in scene.pins]
+    if scene.arrow_look.style == "tip":
+        dots += [(c, scene.tip_diameter / 2, TIP) for c in hits]
+    for centre, r, value in dots:
+        ring = np.asarray(centre) + r * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]])
+        corners = camera.distort(_apply(plane_to_image, ring)) * s
+        (u0, v0), (u1, v1) = np.floor(corners.min(0)) - 2 * s, np.ceil(corners.max(0)) + 2 * s
+        win = np.s_[max(int(v0), 0) : max(int(v1), 0), max(int(u0), 0) : max(int(u1), 0)]
+        disc = np.hypot(lat[win] - centre[0], ver[win] - centre[1]) <= r
+        paint[win][disc] = value
     palette = np.array(
         [
             (0, 0, 0),
-            *(FACE_RGB[c] for c in RING_CLASSES),
-            TIP_RGB,
-            BOSS_RGB,
-            WALL_RGB,
-            FACE_RGB[BLACK],
-            FACE_RGB[WHITE],
+            *scene.face_rgb,
+            scene.arrow_look.tip_rgb,
+            scene.boss_rgb,
+            scene.wall_rgb,
+            scene.face_rgb[3],
+            scene.face_rgb[4],
+            scene.paper_rgb,
+            GRASS_RGB,
+            scene.pin_rgb,
+            (40, 30, 25),
+            (20, 20, 20),
+            (240, 240, 240),
         ],
         np.float32,
     )
@@ -393,14 +642,18 @@ def _render_plane(
         rng.standard_normal((12, 16), dtype=np.float32), (w, h), interpolation=cv2.INTER_CUBIC
     )
     grain = rng.standard_normal((h, w), dtype=np.float32)
-    tex_amp = np.zeros(11, np.float32)
-    grain_amp = np.zeros(11, np.float32)
-    tex_amp[7:9], grain_amp[7:9] = (0.06, 0.12), (0.05, 0.03)  # boss, wall
+    tex_amp = np.zeros(len(palette), np.float32)
+    grain_amp = np.zeros(len(palette), np.float32)
+    tex_amp[[_BOSS, _WALL, _GRASS]] = (scene.boss_texture, 0.12, 0.2)
+    grain_amp[[_BOSS, _WALL, _GRASS]] = (2 * scene.boss_texture, 0.03, 0.25)
     shade = 1 + tex_amp[paint] * texture + grain_amp[paint] * grain
     colour = palette[paint] * shade[..., None]
-    to_label = np.array([OTHER, *RING_CLASSES, TIP, OTHER, OTHER, IGNORE, IGNORE], np.uint8)
-    labels = to_label[paint]  # a dividing line is not its zone's colour: unlabelled
-    return colour, labels
+    to_label = np.full(len(palette), OTHER, np.uint8)
+    to_label[: TIP + 1] = np.arange(TIP + 1)
+    to_label[[_LINE_DARK, _LINE_LIGHT, _HOLE]] = IGNORE  # not their zone's colour: unlabelled
+    if scene.paper_size > 0:  # white paper around the face: the white ring's colour
+        to_label[_PAPER] = IGNORE
+    return np.ascontiguousarray(colour), to_label[paint]
 
 
 def _downsample_labels(labels: NDArray[np.uint8], s: int) -> NDArray[np.uint8]:
@@ -412,10 +665,22 @@ def _downsample_labels(labels: NDArray[np.uint8], s: int) -> NDArray[np.uint8]:
     return np.where(mixed, np.uint8(IGNORE), first).astype(np.uint8)
 
 
+def _motion_kernel(length: float, angle_deg: float) -> NDArray[np.float32]:
+    """A normalised line kernel of ``length`` pixels at ``angle_deg``."""
+    size = int(np.ceil(length)) | 1
+    kernel = np.zeros((size, size), np.float32)
+    c = (size - 1) / 2
+    d = 0.5 * length * np.array([np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))])
+    p0 = np.round((np.array([c, c]) - d) * 16).astype(int)
+    p1 = np.round((np.array([c, c]) + d) * 16).astype(int)
+    cv2.line(kernel, tuple(p0), tuple(p1), 1.0, 1, cv2.LINE_AA, shift=4)
+    return kernel / kernel.sum()
+
+
 def _expose(
     image: NDArray[np.float32], conditions: Conditions, rng: np.random.Generator
 ) -> NDArray[np.uint8]:
-    """Lighting, blur, sensor noise and JPEG: RGB float in, BGR ``uint8`` out."""
+    """Lighting, glare, blur, Bayer mosaic, sensor noise and JPEG: RGB float in, BGR out."""
     h, w = image.shape[:2]
     x = np.linspace(-1.0, 1.0, w, dtype=np.float32)[None, :]
     y = np.linspace(-1.0, 1.0, h, dtype=np.float32)[:, None]
@@ -423,99 +688,29 @@ def _expose(
     light = conditions.gain * (1 + 0.5 * gx * x + 0.5 * gy * y)
     light = light * (1 - 0.5 * conditions.vignetting * (x**2 + y**2))
     out = image * light[..., None] * np.asarray(conditions.white_balance, np.float32)
+    if conditions.glare is not None:
+        strength, gu, gv, gr = conditions.glare
+        d2 = ((x + 1) / 2 - gu) ** 2 * (w / h) ** 2 + ((y + 1) / 2 - gv) ** 2
+        out = out + (255 * strength * np.exp(-d2 / (2 * gr**2)))[..., None]
     if conditions.blur_sigma > 0:
         out = np.asarray(cv2.GaussianBlur(out, (0, 0), conditions.blur_sigma), np.float32)
-    if conditions.noise_std > 0:
-        out = out + rng.normal(0.0, conditions.noise_std, out.shape).astype(np.float32)
-    bgr = np.ascontiguousarray(np.clip(np.rint(out), 0, 255).astype(np.uint8)[..., ::-1])
+    length, angle = conditions.motion_blur
+    if length >= 1.5:
+        out = np.asarray(cv2.filter2D(out, -1, _motion_kernel(length, angle)), np.float32)
+    if conditions.bayer:
+        raw = np.empty((h, w), np.float32)  # RGGB: R at (even, even), B at (odd, odd)
+        raw[0::2, 0::2], raw[0::2, 1::2] = out[0::2, 0::2, 0], out[0::2, 1::2, 1]
+        raw[1::2, 0::2], raw[1::2, 1::2] = out[1::2, 0::2, 1], out[1::2, 1::2, 2]
+        if conditions.noise_std > 0:
+            raw += rng.normal(0.0, conditions.noise_std, raw.shape).astype(np.float32)
+        mosaic = np.clip(np.rint(raw), 0, 255).astype(np.uint8)
+        bgr = np.ascontiguousarray(cv2.cvtColor(mosaic, cv2.COLOR_BayerBG2BGR))
+    else:
+        if conditions.noise_std > 0:
+            out = out + rng.normal(0.0, conditions.noise_std, out.shape).astype(np.float32)
+        bgr = np.ascontiguousarray(np.clip(np.rint(out), 0, 255).astype(np.uint8)[..., ::-1])
     if conditions.jpeg_quality is not None:
         ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, conditions.jpeg_quality])
         assert ok
         bgr = np.asarray(cv2.imdecode(buf, cv2.IMREAD_COLOR), np.uint8)
-    return bgr
-
-
-def random_camera(
-    rng: np.random.Generator,
-    scene: Scene | None = None,
-    *,
-    face_fill: tuple[float, float] = (0.45, 0.75),
-    width: int = 640,
-    height: int = 480,
-) -> Camera:
-    """A random camera pose within the documented range.
-
-    Range [ours]: position x ∈ [0, 0.5] m, y ∈ [−0.7, 0.7] m, z ∈ [−0.3, 0.5] m above the face
-    centre (so the face is seen up to 27° off square-on); focal length such that the face diameter
-    spans ``face_fill`` of the image height; aimed at a point within ±8 % of the view from the
-    face centre; level (no roll).
-    """
-    scene = scene or Scene()
-    pos = np.array(
-        [
-            rng.uniform(0.0, 0.5),
-            rng.uniform(-0.7, 0.7),
-            scene.target_height + rng.uniform(-0.3, 0.5),
-        ]
-    )
-    dist = float(np.linalg.norm(scene.centre - pos))
-    fill = rng.uniform(*face_fill)
-    focal = fill * height * dist / scene.face_diameter
-    view = height * dist / focal  # metres of the plane across the image height
-    look = scene.centre + np.array([0.0, *rng.uniform(-0.08, 0.08, 2) * view])
-    return Camera(
-        position=tuple(pos),
-        look_at=tuple(look),
-        focal_px=float(focal),
-        width=width,
-        height=height,
-    )
-
-
-def random_conditions(rng: np.random.Generator) -> Conditions:
-    """Random lighting and noise within the documented range [ours].
-
-    gain ∈ [0.7, 1.15], gradient ∈ [−0.4, 0.4]², vignetting ∈ [0, 0.3], white balance
-    ∈ [0.9, 1.1]³, noise std ∈ [1, 6], blur σ ∈ [0, 1.2] px, JPEG quality ∈ [70, 95].
-    """
-    return Conditions(
-        gain=float(rng.uniform(0.7, 1.15)),
-        gradient=tuple(rng.uniform(-0.4, 0.4, 2)),
-        vignetting=float(rng.uniform(0.0, 0.3)),
-        white_balance=tuple(rng.uniform(0.9, 1.1, 3)),
-        noise_std=float(rng.uniform(1.0, 6.0)),
-        blur_sigma=float(rng.uniform(0.0, 1.2)),
-        jpeg_quality=int(rng.integers(70, 96)),
-    )
-
-
-def random_hit(rng: np.random.Generator, radius: float) -> Array:
-    """A hit uniform on the disc of ``radius`` metres."""
-    r = radius * np.sqrt(rng.uniform())
-    a = rng.uniform(0, 2 * np.pi)
-    return np.array([r * np.cos(a), r * np.sin(a)])
-
-
-def random_direction(rng: np.random.Generator) -> Array:
-    """A flight direction at impact: 10–40° descending, within ±15° sideways."""
-    down = np.radians(rng.uniform(10, 40))
-    side = np.radians(rng.uniform(-15, 15))
-    return np.array([np.cos(down) * np.cos(side), np.cos(down) * np.sin(side), -np.sin(down)])
-
-
-def random_rendering(
-    seed: SeedLike, scene: Scene | None = None, *, hit_radius: float | None = None
-) -> Rendering:
-    """One image of the benchmark's distribution: random hit on the face, pose and lighting."""
-    scene = scene or Scene()
-    rng = as_rng(seed)
-    radius = hit_radius if hit_radius is not None else scene.face_diameter / 2
-    hit = random_hit(rng, radius)
-    return render(
-        hit,
-        scene=scene,
-        camera=random_camera(rng, scene),
-        conditions=random_conditions(rng),
-        arrow_directions=random_direction(rng),
-        seed=rng,
-    )
+    return np.asarray(bgr, np.uint8)
