@@ -241,7 +241,7 @@ def test_bad_session_arguments_are_refused_and_leave_no_file(tmp_path):
         Session.create(path, learner="cmaes")
     with pytest.raises(ValueError, match="theta0 contains a non-finite value"):
         Session.create(path, theta0=[1.0, np.nan])
-    with pytest.raises(TypeError, match="unexpected keyword"):
+    with pytest.raises(TypeError, match="has no field 'n_bets'; valid fields: n_best"):
         Session.create(path, n_bets=3)
     with pytest.raises(FileNotFoundError, match="no session journal"):
         Session.open(path)
