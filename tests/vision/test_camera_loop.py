@@ -50,7 +50,7 @@ def test_an_unmeasured_shot_is_told_as_a_failure_and_the_learner_chooses_the_nex
     learner = _Scripted(task.theta0)
     result = run_camera_session(task, learner, trials=5, seed=1)
     assert [t.told for t in result.trials[:3]] == [True, True, True]
-    assert not result.trials[3].told and "off the face" in result.trials[3].failure
+    assert not result.trials[3].told and "no arrow tip on the face" in result.trials[3].failure
     assert learner.n_told == 3 and learner.counters["failed_trials"] == 2
     np.testing.assert_array_equal(learner.failures, [(4.0, 2.0, 2.7)] * 2)
     np.testing.assert_array_equal(result.trials[4].theta, (4.0, 2.0, 2.7))  # its own choice

@@ -17,7 +17,7 @@ from archer.vision import (
     detect,
     read_image,
 )
-from archer.vision.detect import fit_face, orient
+from archer.vision.face import fit_face, orient
 from archer.vision.render import Camera, Scene, render
 
 
@@ -60,8 +60,8 @@ def test_exact_ring_points_give_back_the_exact_plane_map(y, z, look, focal):
         plane = 0.2 * k * np.c_[np.cos(angles), np.sin(angles), np.ones_like(angles) / (0.2 * k)]
         img = plane @ h.T
         outlines.append((0.2 * k, img[:, :2] / img[:, 2:]))
-    g, rms, rings = fit_face(outlines, DetectorConfig())
-    g = orient(g, camera.width, camera.height)
+    g, rms, rings = fit_face(outlines)
+    g = orient(g, camera.intrinsics()[:2, 2])
     assert rms < 1e-6 and rings == 5
     test = np.array([[0.3, 0.1, 1.0], [-0.5, 0.6, 1.0], [0.0, -0.9, 1.0]])
     back = (test @ h.T) @ g.T
@@ -96,9 +96,11 @@ def test_no_arrow_several_arrows_and_an_arrow_off_the_face():
     with pytest.raises(MultipleArrows, match="2 arrow tips"):
         detect(render([[0.1, 0.0], [-0.1, 0.05]], seed=0).image)
     off = render([0.4, 0.0], seed=0).image
-    with pytest.raises(ArrowOffFace) as info:
+    with pytest.raises(ArrowNotFound, match=r"within 0\.265 m"):  # tips are searched on the face
         detect(off)
-    assert info.value.radius == pytest.approx(0.4, abs=0.01) and info.value.limit == 0.25
+    with pytest.raises(ArrowOffFace) as info:  # a tip across the accepted radius
+        detect(render([0.258, 0.0], seed=0).image)
+    assert info.value.radius == pytest.approx(0.258, abs=0.003) and info.value.limit == 0.25
     found = detect(off, config=DetectorConfig(max_radius=0.6))  # measured on the boss
     np.testing.assert_allclose(found.hit, [0.4, 0.0], atol=0.01)
 

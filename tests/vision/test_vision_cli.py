@@ -27,7 +27,8 @@ def test_render_calibrate_detect_round_trip(tmp_path, capsys):
     assert code in (0, None)
     photos = sorted(tmp_path.glob("shot_*.jpg"))
     assert len(photos) == 3 and all(p.with_name(p.stem + ".labels.png").is_file() for p in photos)
-    truth = [float(x) for x in re.findall(r"[+-]\d\.\d{4}", out.splitlines()[0])]
+    # photo 2: in photo 1 the shaft hides half the tip, which the detector refuses to guess
+    truth = [float(x) for x in re.findall(r"[+-]\d\.\d{4}", out.splitlines()[1])]
 
     model = tmp_path / "colours.json"
     code, out, _ = run(
@@ -36,7 +37,7 @@ def test_render_calibrate_detect_round_trip(tmp_path, capsys):
     assert code in (0, None) and model.is_file() and "tip" in out
 
     show = tmp_path / "annotated.png"
-    code, out, _ = run(capsys, "detect", str(photos[0]), "--model", str(model), "--show", str(show))
+    code, out, _ = run(capsys, "detect", str(photos[1]), "--model", str(model), "--show", str(show))
     assert code in (0, 2)  # 2: printed but flagged as low confidence
     hit = [float(x) for x in re.findall(r"[+-]\d\.\d{4}", out)[:2]]
     np.testing.assert_allclose(hit, truth, atol=0.01)

@@ -1,23 +1,22 @@
-"""Find the face and the arrow tip in a photo and return the hit in metres on the target plane.
+"""Find the face and the arrow in a photo and return the hit in metres on the target plane.
 
-Pipeline (after [RAS13 §7.4]; the geometry is ours):
+Pipeline (after [RAS13 §7.4]; the adaptation and the geometry are ours):
 
-1. Classify every pixel with the colour models (:mod:`archer.vision.colour`).
-2. Around the gold-red-blue region (the face's chromatic part, which locates it), for each ring
-   colour k = 1..5 (gold … white) take the region of colours ≤ k: an image of the disc of radius
-   0.2·k·R. Closing and opening with a disc kernel fill the notches the shaft cuts and remove the
-   spurs it adds; the outline of the largest region is that disc's ellipse. Only outline points
-   with colour k just inside and colour k + 1 just outside are kept (the rest are occlusions).
-3. Undo the perspective: find the image → plane map G (rows g₁, g₂, g₃) such that every outline
-   point p of disc k satisfies ‖(g₁·p, g₂·p)‖ / (g₃·p) = 0.2·k. Writing M = g₁g₁ᵀ + g₂g₂ᵀ and
-   L = g₃g₃ᵀ this is pᵀ M p − r_k² pᵀ L p = 0, linear in (M, L): solved by linear least squares
-   (Hartley-normalised points) with trimming of outliers, then refined by Levenberg–Marquardt
-   on the geometric residual. At least three rings are needed. G is fixed up to a
-   rotation of the plane; it is set so that the plane's vertical is the image's vertical through
-   the principal point (a level camera: its vertical vanishing point lies on the column u = cx).
-4. The tip: the blob of tip-coloured pixels; its convex hull mapped to the plane gives its centre
-   (the hull undoes the notch the shaft cuts), and its area checks that it is a tip.
-5. Hit = tip centre in (lateral, vertical) metres, scaled by the known face diameter.
+1. Colours (:mod:`archer.vision.adapt`): the face is seeded by a broad hue prior, then one
+   Gaussian per ring colour (YUV) is fitted to this photo's own pixels, so no calibration is
+   needed for a standard face. A calibrated :class:`~archer.vision.colour.ColourModel` may be
+   passed instead (an unusual face or tip).
+2. Rings and perspective (:mod:`archer.vision.face`): the outlines of the discs of colours ≤ k
+   fit the image → plane map G.
+3. Orientation (:mod:`archer.vision.orientation`): a declared roll, an ArUco marker, or the
+   boss's or paper's edges fix the plane's axes; else the camera is assumed level, which lowers
+   the confidence, and the detection says so.
+4. The arrow (:mod:`archer.vision.arrows`): a tip-coloured, tip-sized, round blob on the face
+   (with a previous photo: one that is new since then). Several candidates raise
+   :class:`MultipleArrows`; a coloured blob that is no tip (a coloured nock) is never reported
+   as the hit.
+5. Hit = tip centre in (lateral, vertical) metres, scaled by the known face diameter, with a
+   confidence from the predicted error (:func:`predicted_error`, :func:`confidence_score`).
 
 +lateral is the archer's left, +vertical is up (:mod:`archer.vision.render`).
 """
@@ -30,10 +29,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
-from archer._validation import Array, positive
-from archer.vision.colour import ColourModel, default_model
+from archer._validation import Array, finite_array, positive
+from archer.vision.adapt import Seed, fit_colours, seed_face
+from archer.vision.arrows import Blob, changed, find_blobs
+from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
     ArrowOffFace,
@@ -42,7 +42,18 @@ from archer.vision.errors import (
     MultipleArrows,
     TargetNotFound,
 )
-from archer.vision.render import TIP
+from archer.vision.face import (
+    fit_face_dropping_outermost,
+    orient,
+    ring_outlines,
+    rotate_plane,
+    to_pixel,
+    to_plane,
+)
+from archer.vision.orientation import Orientation, from_edges, from_marker
+
+WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
+SEED_SIZE = 400  # the seed works on images at most this wide [ours]
 
 
 @dataclass(frozen=True)
@@ -61,6 +72,12 @@ class DetectorConfig:
         max_ring_rms: largest RMS distance of the kept outline points to their circles, as a
             fraction of the face radius, for a face to count as found.
         tip_area_range: accepted area of a tip blob on the plane, relative to the tip's disc.
+        tip_roundness: least minor/major axis ratio of a tip blob on the plane [ours: a disc
+            seen through the fitted perspective is round; a nock is a cylinder twice as long as
+            wide].
+        min_tip_px: least tip diameter in pixels for a photo to show the tip.
+        roll_deg: the camera's roll if known (the user or the camera mount), degrees; ``None``:
+            measure it from the scene, or assume a level camera.
         low_confidence: detections below this confidence are flagged as unreliable.
     """
 
@@ -69,7 +86,10 @@ class DetectorConfig:
     max_radius: float | None = None
     min_rings: int = 3
     max_ring_rms: float = 0.02
-    tip_area_range: tuple[float, float] = (0.3, 3.0)
+    tip_area_range: tuple[float, float] = (0.45, 2.0)
+    tip_roundness: float = 0.6
+    min_tip_px: float = 4.0
+    roll_deg: float | None = None
     low_confidence: float = 0.5
 
     def __post_init__(self) -> None:
@@ -83,6 +103,13 @@ class DetectorConfig:
         lo, hi = self.tip_area_range
         if not 0 < lo < 1 < hi:
             raise ValueError(f"tip_area_range must satisfy 0 < low < 1 < high, got {(lo, hi)}")
+        if not 0 <= self.tip_roundness < 1:
+            raise ValueError(f"tip_roundness must lie in [0, 1), got {self.tip_roundness}")
+        positive(self.min_tip_px, "min_tip_px")
+        if self.roll_deg is not None:
+            finite_array(self.roll_deg, "roll_deg")
+            if abs(self.roll_deg) > 45:
+                raise ValueError(f"roll_deg must lie in [-45, 45], got {self.roll_deg}")
         if not 0 < self.low_confidence < 1:
             raise ValueError(f"low_confidence must lie in (0, 1), got {self.low_confidence}")
 
@@ -111,6 +138,10 @@ class Detection:
         rings: how many ring outlines the fit used (3–5).
         ring_rms: RMS distance of the kept outline points to their circles, metres.
         tip_area_ratio: the tip blob's area on the plane over the tip disc's area.
+        orientation: where the plane's axes came from (``declared``, ``ArUco marker``,
+            ``boss or paper edges``, ``assumed level``).
+        predicted_error: the error the confidence was computed from, metres.
+        notes: what lowered the confidence, for people.
     """
 
     hit: Array
@@ -122,6 +153,9 @@ class Detection:
     rings: int
     ring_rms: float
     tip_area_ratio: float
+    orientation: str = "assumed level"
+    predicted_error: float = 0.0
+    notes: tuple[str, ...] = ()
 
     @property
     def distance(self) -> float:
@@ -173,307 +207,242 @@ def check_image(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return np.ascontiguousarray(arr)
 
 
-# ---------------------------------------------------------------------------------- face
-def _outline(mask: NDArray[np.uint8]) -> tuple[Array, Array, float]:
-    """Points of the largest outer outline of ``mask``, their outward normals, and its area."""
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
-        return np.zeros((0, 2)), np.zeros((0, 2)), 0.0
-    best = max(contours, key=cv2.contourArea)
-    area = float(cv2.contourArea(best))
-    pts = best[:, 0, :].astype(float)
-    if len(pts) < 8:
-        return np.zeros((0, 2)), np.zeros((0, 2)), area
-    tangent = np.roll(pts, -2, axis=0) - np.roll(pts, 2, axis=0)
-    normal = np.c_[tangent[:, 1], -tangent[:, 0]]
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
-    normal *= np.sign(np.sum(normal * (pts - pts.mean(axis=0)), axis=1, keepdims=True))
-    return pts, normal, area
+# ---------------------------------------------------------------------------------- together
+@dataclass(frozen=True, eq=False)
+class Face:
+    """A found face: the image → plane map in face radii (level or declared orientation),
+    the fit's RMS and rings, the region worked on and its class map."""
+
+    g: Array
+    rms: float
+    rings: int
+    box: tuple[int, int, int, int]
+    classes: NDArray[np.uint8]
+    face_px: float
 
 
-def _class_at(classes: NDArray[np.uint8], pts: Array) -> NDArray[np.uint8]:
-    h, w = classes.shape
-    u = np.clip(np.rint(pts[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(pts[:, 1]).astype(int), 0, h - 1)
-    return classes[v, u]
-
-
-def ring_outlines(
-    classes: NDArray[np.uint8], probe: float = 3.0, max_points: int = 200
-) -> list[tuple[float, Array]]:
-    """Edge points of the discs of colours ≤ k (k = 1..5) with their radii in face radii.
-
-    Only points with colour k just inside and colour k + 1 (background past white) just
-    outside, ``probe`` pixels away along the normal, are kept: edges against the shaft, the
-    fletching or the tip are occlusions, not rings. Contour pixels lie half a pixel inside the
-    edge, so every point is moved half a pixel outwards. At most about ``max_points`` evenly
-    spaced points are kept per ring.
-    """
-    # Gold, red and blue are the face's chromatic colours: their disc (0.6 R) locates the face.
-    inner = ((classes >= 1) & (classes <= 3)).astype(np.uint8)
-    contours, _ = cv2.findContours(inner, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
-        raise TargetNotFound("no archery face in the image: no gold, red or blue region")
-    x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
-    pad = int(0.5 * max(w, h)) + 8  # the face is 1/0.6 times that disc
-    x0, y0 = max(x - pad, 0), max(y - pad, 0)
-    classes = classes[y0 : y + h + pad, x0 : x + w + pad]  # work on the face's region only
-    offset = np.array([x0, y0], float)
-    raw = [((classes >= 1) & (classes <= k)).astype(np.uint8) for k in range(1, 6)]
-    areas = [_outline(m)[2] for m in raw]
-    sizes = [np.sqrt(a / np.pi) / (0.2 * k) for k, a in enumerate(areas, 1) if a > 20]
-    if not sizes:
-        raise TargetNotFound("no archery face in the image: none of its ring colours found")
-    face_px = float(np.median(sizes))  # face radius in pixels, roughly
-    size = int(np.clip(2 * round(0.04 * face_px) + 1, 3, 41))
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
-    out = []
-    for k, mask in enumerate(raw, 1):
-        closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
-        pts, normal, area = _outline(np.asarray(cv2.morphologyEx(closed, cv2.MORPH_OPEN, kernel)))
-        if area <= 30:
-            continue
-        inside = _class_at(classes, pts - probe * normal) == k
-        outside = _class_at(classes, pts + probe * normal) == (k + 1 if k < 5 else 0)
-        pts = pts[inside & outside] + 0.5 * normal[inside & outside]
-        if len(pts) >= 12:
-            out.append((0.2 * k, pts[:: max(1, len(pts) // max_points)] + offset))
-    return out
-
-
-def _normaliser(pts: Array) -> Array:
-    """Similarity taking points to zero mean and unit RMS radius (Hartley normalisation)."""
-    mean = pts.mean(axis=0)
-    scale = 1.0 / max(np.sqrt(np.mean(np.sum((pts - mean) ** 2, axis=1))), 1e-9)
-    return np.array([[scale, 0, -scale * mean[0]], [0, scale, -scale * mean[1]], [0, 0, 1]])
-
-
-def _sym(c: Array) -> Array:
-    a, b, cc, d, e, f = c
-    return np.array([[a, b, d], [b, cc, e], [d, e, f]])
-
-
-def linear_face_fit(ph: Array, radii: Array) -> Array:
-    """G from pᵀMp − r²pᵀLp = 0 over homogeneous points ``ph`` (n, 3); see the module docstring."""
-    x, y, w = ph.T
-    quad = np.c_[x * x, 2 * x * y, y * y, 2 * x * w, 2 * y * w, w * w]
-    rows = np.c_[quad, -(radii**2)[:, None] * quad] / radii[:, None]
-    sol = np.linalg.eigh(rows.T @ rows)[1][:, 0]  # the least-squares null vector
-    m, lmat = _sym(sol[:6]), _sym(sol[6:])
-    lv, lvec = np.linalg.eigh(lmat)
-    i = int(np.argmax(np.abs(lv)))
-    if lv[i] < 0:
-        m, lv = -m, -lv
-    g3 = np.sqrt(max(lv[i], 1e-12)) * lvec[:, i]
-    mv, mvec = np.linalg.eigh(m)
-    g1 = np.sqrt(max(mv[2], 1e-12)) * mvec[:, 2]
-    g2 = np.sqrt(max(mv[1], 1e-12)) * mvec[:, 1]
-    g = np.stack([g1, g2, g3])
-    return g if np.mean(ph @ g3) > 0 else g * np.array([[1.0], [1.0], [-1.0]])
-
-
-def _residuals(g: Array, ph: Array, radii: Array) -> Array:
-    q = ph @ g.T
-    return np.hypot(q[:, 0], q[:, 1]) / np.abs(q[:, 2]) - radii
-
-
-def fit_face(
-    outlines: list[tuple[float, Array]], config: DetectorConfig
-) -> tuple[Array, float, int]:
-    """The image → plane map G (in face radii), the RMS of the kept points, the rings used.
+def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: DetectorConfig) -> Face:
+    """Seed, adapt the colours, classify the face's region and fit the rings.
 
     Raises:
-        TargetNotFound: fewer than ``min_rings`` outlines fit concentric circles.
+        TargetNotFound: no face, or its rings do not fit (with the reason, e.g. too blurred).
     """
-    if len(outlines) < config.min_rings:
-        raise TargetNotFound(
-            f"no archery face in the image: {len(outlines)} ring outline(s) found, "
-            f"{config.min_rings} needed"
-        )
-    pts = np.concatenate([p for _, p in outlines])
-    ring = np.concatenate([np.full(len(p), i) for i, (_, p) in enumerate(outlines)])
-    radii = np.concatenate([np.full(len(p), r) for r, p in outlines])
-    norm = _normaliser(pts)
-    ph = np.c_[pts, np.ones(len(pts))] @ norm.T
-    keep = radii < 0.9 if len({r for r, _ in outlines if r < 0.9}) >= 3 else radii > 0
-    for _ in range(4):  # start from the coloured rings: the white one may merge with the boss
-        g = linear_face_fit(ph[keep], radii[keep])
-        res = np.abs(_residuals(g, ph, radii))
-        sigma = 1.4826 * np.median(res[keep])
-        keep = res < max(4 * sigma, 0.004)
-        for i in range(len(outlines)):  # a ring mostly off its circle is not a ring
-            if np.mean(keep[ring == i]) < 0.5:
-                keep[ring == i] = False
-        if keep.sum() < 12:
-            raise TargetNotFound("no archery face in the image: no outline fits the rings")
-    used = len(np.unique(ring[keep]))
-    if used < config.min_rings:
-        raise TargetNotFound(
-            f"no archery face in the image: only {used} ring outline(s) fit concentric circles"
-        )
-    fit = least_squares(
-        lambda v: _residuals(v.reshape(3, 3), ph[keep], radii[keep]),
-        (g / np.linalg.norm(g)).ravel(),
-        method="lm",
-        xtol=1e-10,
+    h, w = img.shape[:2]
+    yuv = np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2YUV), np.uint8)
+    k = max(1, int(np.ceil(max(w, h) / SEED_SIZE)))
+    small = seed_face(np.ascontiguousarray(yuv[::k, ::k]))
+    seed = Seed(
+        ((small.centre[0] + 0.5) * k - 0.5, (small.centre[1] + 0.5) * k - 0.5),
+        (small.axes[0] * k, small.axes[1] * k),
+        small.angle,
     )
-    g = fit.x.reshape(3, 3)
-    rms = float(np.sqrt(np.mean(fit.fun**2)))
-    if rms > config.max_ring_rms:
-        raise TargetNotFound(
-            f"no archery face in the image: the ring outlines miss concentric circles by "
-            f"{rms:.3f} face radii RMS (at most {config.max_ring_rms} accepted)"
+    reach = seed.face_px * max(
+        1.5, 1.15 * (config.accept_radius + config.tip_diameter) / config.face_radius
+    )
+    x0, y0 = max(int(seed.centre[0] - reach), 0), max(int(seed.centre[1] - reach), 0)
+    x1, y1 = min(int(seed.centre[0] + reach) + 1, w), min(int(seed.centre[1] + reach) + 1, h)
+    if model is not None:
+        classes = model.classify(np.ascontiguousarray(img[y0:y1, x0:x1]))
+    else:
+        region = np.ascontiguousarray(yuv[y0:y1, x0:x1])
+        classes = fit_colours(region, seed, (x0, y0)).classify(region)
+    offset = np.array([x0, y0], float)
+    outlines = ring_outlines(classes, seed.face_px, offset)
+    try:
+        g, rms, rings = fit_face_dropping_outermost(outlines, config.min_rings, config.max_ring_rms)
+    except TargetNotFound as exc:
+        blur = _blur_px(np.asarray(cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY), np.uint8))
+        if blur > 0.02 * seed.face_px + 2:
+            raise TargetNotFound(
+                f"the photo is too blurred for the rings: edges spread over {blur:.1f} pixels "
+                f"on a face of radius {seed.face_px:.0f} pixels ({exc})"
+            ) from exc
+        raise
+    return Face(g, rms, rings, (x0, y0, x1, y1), classes, seed.face_px)
+
+
+def _blur_px(gray: NDArray[np.uint8]) -> float:
+    """Edge spread in pixels: contrast over the steepest gradients (a step blurred by a
+    Gaussian of σ has a peak gradient of contrast / (σ √(2π))) [ours]."""
+    g = gray.astype(np.float32)
+    grad = (
+        np.hypot(cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3))
+        / 8
+    )
+    lo, hi = np.percentile(g, [5, 95])
+    peak = float(np.percentile(grad, 99.5))
+    return float((hi - lo) / max(peak, 1e-6) / np.sqrt(2 * np.pi))
+
+
+def _orientation(
+    img: NDArray[np.uint8], face: Face, config: DetectorConfig
+) -> tuple[Array, Orientation]:
+    """The face's map oriented by the declared roll, a marker, the boss's edges, or level."""
+    h, w = img.shape[:2]
+    principal = np.array([(w - 1) / 2, (h - 1) / 2])
+    if config.roll_deg is not None:
+        return orient(face.g, principal, config.roll_deg), Orientation(0.0, "declared", 0.3)
+    level = orient(face.g, principal)
+    k = max(1, int(np.ceil(max(w, h) / WORK_SIZE)))
+    gray = np.asarray(cv2.cvtColor(img[::k, ::k], cv2.COLOR_BGR2GRAY), np.uint8)
+    small = level @ np.diag([float(k), float(k), 1.0])
+    reach = int(3 * face.face_px / k)
+    cu, cv = to_pixel(np.linalg.solve(small, np.array([0.0, 0.0, 1.0])))
+    x0, y0 = max(int(cu) - reach, 0), max(int(cv) - reach, 0)
+    x1, y1 = min(int(cu) + reach, gray.shape[1]), min(int(cv) + reach, gray.shape[0])
+    shift = np.array([[1.0, 0, x0], [0, 1.0, y0], [0, 0, 1.0]])
+    roi = np.ascontiguousarray(gray[y0:y1, x0:x1])
+    found = from_marker(roi, small @ shift)
+    if found is None:  # the edges at most 400 pixels wide: long segments keep their angle
+        j = max(1, int(np.ceil(max(roi.shape) / 400)))
+        edges = roi if j == 1 else np.ascontiguousarray(roi[::j, ::j])
+        found = from_edges(
+            edges, small @ shift @ np.diag([float(j), float(j), 1.0]), face.face_px / (k * j)
         )
-    g = g @ norm
-    return g / np.linalg.norm(g), rms, used
+    if found is None:
+        return level, Orientation(0.0, "assumed level", ASSUMED_ROLL_SIGMA_DEG)
+    return rotate_plane(level, found.rotation_deg), found
 
 
-def orient(g: Array, width: int, height: int) -> Array:
-    """Rotate/mirror G's plane axes to (lateral = image left, vertical = up), level camera.
-
-    The plane's vertical direction has its vanishing point where the vanishing line g₃ meets
-    the column u = cx through the principal point (zero roll); lateral is perpendicular to it.
-    """
-    cx = (width - 1) / 2
-    v_up = np.cross(g[2], np.array([1.0, 0.0, -cx]))
-    up = g[:2] @ v_up
-    centre_px = _to_pixel(np.linalg.solve(g, np.array([0.0, 0.0, 1.0])))
-
-    def plane(p: Array) -> Array:
-        q = g @ np.array([p[0], p[1], 1.0])
-        return q[:2] / q[2]
-
-    step = 0.02 * min(width, height)
-    if up @ plane(centre_px + np.array([0.0, -step])) < 0:
-        up = -up
-    up /= np.linalg.norm(up)
-    lateral = np.array([-up[1], up[0]])
-    if lateral @ plane(centre_px + np.array([-step, 0.0])) < 0:
-        lateral = -lateral
-    return np.vstack([lateral @ g[:2], up @ g[:2], g[2]])
-
-
-def _to_pixel(ph: Array) -> Array:
-    return np.asarray(ph[:2] / ph[2], float)
-
-
-def _to_plane(g: Array, pts: Array) -> Array:
-    q = np.c_[pts, np.ones(len(pts))] @ g.T
-    return q[:, :2] / q[:, 2:]
-
-
-# ---------------------------------------------------------------------------------- tip
-def _polygon(points: Array) -> tuple[float, Array]:
-    """Area and centroid of a simple polygon (shoelace)."""
-    x, y = points.T
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = cross.sum() / 2
-    if abs(area) < 1e-15:
-        return 0.0, points.mean(axis=0)
-    cxy = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6 * area)
-    return float(abs(area)), cxy
-
-
-def find_tips(
-    classes: NDArray[np.uint8], g_m: Array, config: DetectorConfig
-) -> list[tuple[Array, float]]:
-    """Tip-sized blobs as (centre on the plane in metres, area ratio to the tip's disc).
-
-    Blobs closer than a tip diameter on the plane are one tip (a shaft or fletching drawn
-    across it may cut it in two); the convex hull of their pixels is measured.
-    """
-    mask = (classes == TIP).astype(np.uint8)
-    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # symmetric: no shift
-    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross), np.uint8)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    groups: list[tuple[Array, Array]] = []  # (plane centre, image points)
-    for contour in contours:
-        pts = contour[:, 0, :].astype(float)
-        centre = _to_plane(g_m, pts).mean(axis=0)
-        for i, (c, p) in enumerate(groups):
-            if np.hypot(*(c - centre)) < config.tip_diameter:
-                groups[i] = (c, np.vstack([p, pts]))
-                break
-        else:
-            groups.append((centre, pts))
-    disc = np.pi * (config.tip_diameter / 2) ** 2
-    lo, hi = config.tip_area_range
-    tips, largest = [], 0.0
-    for _, pts in groups:
-        hull = cv2.convexHull(pts.astype(np.float32))[:, 0, :].astype(float)
-        if len(hull) < 3:
-            continue
-        area, centre = _polygon(_to_plane(g_m, hull))
-        largest = max(largest, area / disc)
-        if lo <= area / disc <= hi:
-            tips.append((centre, area / disc))
-    if not tips:
-        if contours:
-            raise ArrowNotFound(
-                f"no arrow tip found: tip-coloured blobs exist, but none has a tip's size "
-                f"(largest {largest:.2f}× the tip's area, {lo}–{hi}× accepted)"
-            )
-        raise ArrowNotFound("no arrow tip found in the image")
-    return tips
-
-
-# ---------------------------------------------------------------------------------- together
 def detect(
     image: NDArray[np.uint8],
     model: ColourModel | None = None,
     config: DetectorConfig | None = None,
+    *,
+    previous: NDArray[np.uint8] | None = None,
 ) -> Detection:
     """Detect the hit of the arrow in ``image`` (BGR ``uint8``).
+
+    Args:
+        image: the photo.
+        model: calibrated colour models; ``None`` (the default) adapts the colours to the photo.
+        config: what the detector knows of the scene (default :class:`DetectorConfig`).
+        previous: the photo taken before this arrow was shot (same camera): only an arrow new
+            since then is reported.
 
     Raises:
         ImageError: not a usable colour image.
         BlankImage: a blank frame.
-        TargetNotFound: no face found.
-        ArrowNotFound: no arrow tip on the image.
-        MultipleArrows: more than one tip-sized blob.
+        TargetNotFound: no face found (or too blurred for its rings).
+        ArrowNotFound: no arrow tip on the face (or the photo too small for the tip).
+        MultipleArrows: more than one candidate arrow (and no previous photo to tell them apart).
         ArrowOffFace: the tip is farther than ``config.accept_radius`` from the centre.
     """
     config = config or DetectorConfig()
-    model = model or default_model()
     img = check_image(image)
-    h, w = img.shape[:2]
-    classes = model.classify(img)
-    g, rms, rings = fit_face(ring_outlines(classes), config)
-    g = orient(g, w, h)
-    g_m = np.diag([config.face_radius, config.face_radius, 1.0]) @ g
-    tips = find_tips(classes, g_m, config)
+    face = find_face(img, model, config)
+    g, orientation = _orientation(img, face, config)
+    r = config.face_radius
+    g_m = np.diag([r, r, 1.0]) @ g
+    centre_px = to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0])))
+    tip_px_size = config.tip_diameter / _metres_per_pixel(g_m, centre_px)
+    if tip_px_size < config.min_tip_px:
+        raise ArrowNotFound(
+            f"the photo is too small for the tip: a {100 * config.tip_diameter:.0f} cm tip spans "
+            f"{tip_px_size:.1f} pixels, at least {config.min_tip_px:.0f} needed"
+        )
+    new = None
+    if previous is not None:
+        prev = check_image(previous)
+        if prev.shape != img.shape:
+            raise ImageError(f"the previous photo has shape {prev.shape}, this one {img.shape}")
+        before = find_face(prev, model, config)
+        principal = np.array([(img.shape[1] - 1) / 2, (img.shape[0] - 1) / 2])
+        h_map = np.linalg.inv(orient(face.g, principal)) @ orient(before.g, principal)
+        new = changed(img, prev, h_map, face.box)
+    x0, y0 = face.box[:2]
+    search = config.accept_radius + config.tip_diameter / 2
+    blobs = find_blobs(
+        face.classes, np.array([x0, y0], float), g_m, config.tip_diameter, search, new
+    )
+    tips = [b for b in blobs if b.is_tip(config.tip_area_range, config.tip_roundness)]
     if len(tips) > 1:
-        where = ", ".join(f"({c[0]:+.3f}, {c[1]:+.3f})" for c, _ in tips)
+        where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
-    hit, ratio = tips[0]
-    radius = float(np.hypot(*hit))
+    if not tips:
+        _no_tip(blobs, search)
+    tip = tips[0]
+    radius = float(np.hypot(*tip.centre))
     if radius > config.accept_radius:
         raise ArrowOffFace(radius, config.accept_radius)
-    confidence = confidence_score(rms, ratio)
+    sigma, notes = predicted_error(
+        face.rms * r,
+        tip,
+        orientation,
+        _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, [*tip.centre, 1.0]))),
+        config,
+    )
+    confidence = confidence_score(sigma)
     inv = np.linalg.inv(g_m)
     return Detection(
-        hit=hit,
+        hit=tip.centre,
         confidence=confidence,
         reliable=confidence >= config.low_confidence,
-        centre_px=_to_pixel(inv @ [0.0, 0.0, 1.0]),
-        tip_px=_to_pixel(inv @ [hit[0], hit[1], 1.0]),
+        centre_px=centre_px,
+        tip_px=to_pixel(inv @ [tip.centre[0], tip.centre[1], 1.0]),
         image_to_plane=g_m / np.linalg.norm(g_m),
-        rings=rings,
-        ring_rms=rms * config.face_radius,
-        tip_area_ratio=ratio,
+        rings=face.rings,
+        ring_rms=face.rms * r,
+        tip_area_ratio=tip.area_ratio,
+        orientation=orientation.source,
+        predicted_error=sigma,
+        notes=notes,
     )
 
 
-def confidence_score(ring_rms: float, tip_area_ratio: float) -> float:
-    """Confidence in (0, 1] from the ring fit's RMS (face radii) and the tip's area ratio [ours].
+def _no_tip(blobs: list[Blob], search: float) -> None:
+    where = f"no arrow tip on the face (searched within {search:.3f} m of the centre)"
+    if blobs:
+        largest = max(blobs, key=lambda b: b.area_ratio)
+        raise ArrowNotFound(
+            f"{where}: {len(blobs)} tip-coloured blob(s), none a tip's size and shape (largest "
+            f"{largest.area_ratio:.2f}× the tip's area, roundness {largest.roundness:.2f}; a "
+            f"coloured nock is not the hit)"
+        )
+    raise ArrowNotFound(where)
 
-    exp(−(rms/0.015)²) · exp(−(ln(ratio/0.75)/0.8)²). Scales from the renderer's images: a good
-    fit leaves an RMS of about 0.005 face radii (about half a pixel), and a whole tip measures
-    about 0.75 of its disc (its outline runs through the centres of its edge pixels and the shaft
-    hides part of it). Confidence falls below 0.5 at an RMS of 0.0125 face radii, or a tip under
-    0.39 or over 1.46 times its disc.
+
+def _metres_per_pixel(g_m: Array, px: Array) -> float:
+    """Side of one pixel on the plane at pixel ``px``, metres (√|det| of the map's Jacobian)."""
+    d = 0.5
+    p = to_plane(g_m, np.asarray(px, float) + np.array([[0.0, 0.0], [d, 0.0], [0.0, d]]))
+    (a, b), (c, e) = p[1] - p[0], p[2] - p[0]
+    return float(np.sqrt(abs(a * e - b * c)) / d)
+
+
+ASSUMED_ROLL_SIGMA_DEG = 1.75  # a hand-held camera's roll, ±3° uniform: σ = 3/√3 [ours]
+HALF_CONFIDENCE_ERROR = 0.0075  # predicted error at confidence 0.5, metres [calibrated, docs]
+
+
+def predicted_error(
+    ring_rms: float, tip: Blob, orientation: Orientation, pixel: float, config: DetectorConfig
+) -> tuple[float, tuple[str, ...]]:
+    """The hit's predicted error (metres, one σ) and notes on what made it large [ours].
+
+    σ² = σ_rings² + σ_tip² + σ_roll² with σ_rings = ring_rms · (1 + |hit|/R) (the centre and the
+    scale of the fit), σ_tip = pixel + (tip radius) · |1 − ratio| / 2 (a part of the tip hidden or
+    merged with a neighbour moves its centre), σ_roll = |hit| · σ_orientation (radians).
     """
-    fit = (ring_rms / 0.015) ** 2
-    tip = (np.log(tip_area_ratio / 0.75) / 0.8) ** 2
-    return float(np.exp(-fit - tip))
+    radius = float(np.hypot(*tip.centre))
+    rings = ring_rms * (1 + radius / config.face_radius)
+    tip_sigma = pixel + 0.5 * config.tip_diameter / 2 * abs(1 - tip.area_ratio)
+    roll = radius * np.radians(orientation.sigma_deg)
+    notes = []
+    if not orientation.measured:
+        notes.append(
+            f"orientation not measured (no ArUco marker, no straight boss or paper edges, no "
+            f"declared roll): a level camera is assumed, ±{orientation.sigma_deg:.1f}° adds "
+            f"{1000 * roll:.1f} mm"
+        )
+    if tip_sigma > 0.003:
+        notes.append(f"the tip's blob is {tip.area_ratio:.2f}× the tip's area")
+    return float(np.sqrt(rings**2 + tip_sigma**2 + roll**2)), tuple(notes)
+
+
+def confidence_score(sigma: float) -> float:
+    """Confidence in (0, 1] from the predicted error σ (metres): 2^(−(σ/σ½)²) [ours].
+
+    σ½ = :data:`HALF_CONFIDENCE_ERROR` is set from the renderer's hardest set so that answers at
+    confidence ≥ 0.5 lie within 2 cm in at least 99 % of cases (docs/vision.md shows the curve).
+    """
+    return float(2.0 ** (-((sigma / HALF_CONFIDENCE_ERROR) ** 2)))

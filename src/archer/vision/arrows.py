@@ -1,0 +1,136 @@
+"""Where the arrow is: its coloured tip on the face, or else where its shaft enters the face.
+
+Tips are searched **on the face only** (within the accepted radius): green clutter around it,
+pins or grass, is never a candidate. With the photo taken before this arrow was shot, only
+what changed since then counts: the previous photo is mapped onto this one through the two
+photos' ring fits and every candidate must lie where the two photos differ.
+
+A candidate blob is a **tip** if, mapped to the plane, its convex hull (which undoes the notch
+the shaft cuts) has about the tip disc's area and is round; a coloured blob that is not (a
+coloured nock, seen off the plane and magnified by parallax, or end-on) is no tip. Without a tip
+the hit is where the **shaft** enters the face (:func:`find_shaft_entry`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from archer._validation import Array
+from archer.vision.face import to_plane
+from archer.vision.render import TIP
+
+
+@dataclass(frozen=True)
+class Blob:
+    """A tip-coloured blob.
+
+    Attributes:
+        centre: centre of its hull on the plane, metres.
+        area_ratio: hull area on the plane over the tip disc's area.
+        roundness: minor over major axis of the hull on the plane (1: a disc).
+        pixels: its contour points in the photo.
+    """
+
+    centre: Array
+    area_ratio: float
+    roundness: float
+    pixels: Array
+
+    def is_tip(self, area_range: tuple[float, float], min_roundness: float) -> bool:
+        """Whether the blob has a flat tip's size and shape on the plane."""
+        return area_range[0] <= self.area_ratio <= area_range[1] and self.roundness >= min_roundness
+
+
+def _polygon(points: Array) -> tuple[float, Array]:
+    """Area and centroid of a simple polygon (shoelace)."""
+    x, y = points.T
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2
+    if abs(area) < 1e-15:
+        return 0.0, points.mean(axis=0)
+    cxy = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6 * area)
+    return float(abs(area)), cxy
+
+
+def _roundness(points: Array) -> float:
+    """Ratio of the principal axes' spreads of a polygon's vertices (1 for a disc)."""
+    if len(points) < 3:
+        return 0.0
+    ev = np.linalg.eigvalsh(np.cov((points - points.mean(axis=0)).T))
+    return float(np.sqrt(max(ev[0], 0.0) / max(ev[1], 1e-30)))
+
+
+def find_blobs(
+    classes: NDArray[np.uint8],
+    offset: Array,
+    g_m: Array,
+    tip_diameter: float,
+    search_radius: float,
+    new: NDArray[np.bool_] | None = None,
+) -> list[Blob]:
+    """Tip-coloured blobs within ``search_radius`` metres of the centre on the plane.
+
+    ``classes`` is the class map of a region whose corner is ``offset`` in the photo. Blobs
+    closer than a tip diameter on the plane are one (a shaft or vane drawn across a tip may cut
+    it in two). With ``new`` (a mask of the region: where the photo changed since the previous
+    one), only blobs mostly on changed pixels are kept.
+    """
+    mask = (classes == TIP).astype(np.uint8)
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # symmetric: no shift
+    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross), np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    groups: list[tuple[Array, Array]] = []  # (plane centre, image points)
+    for contour in contours:
+        pts = contour[:, 0, :].astype(float)
+        if new is not None:
+            inside = new[pts[:, 1].astype(int), pts[:, 0].astype(int)]
+            if inside.mean() < 0.5:
+                continue
+        pts = pts + offset
+        centre = to_plane(g_m, pts).mean(axis=0)
+        if np.hypot(*centre) > search_radius:
+            continue
+        for i, (c, p) in enumerate(groups):
+            if np.hypot(*(c - centre)) < tip_diameter:
+                groups[i] = (c, np.vstack([p, pts]))
+                break
+        else:
+            groups.append((centre, pts))
+    disc = np.pi * (tip_diameter / 2) ** 2
+    blobs = []
+    for _, pts in groups:
+        hull = cv2.convexHull(pts.astype(np.float32))[:, 0, :].astype(float)
+        if len(hull) < 3:
+            continue
+        plane = to_plane(g_m, hull)
+        area, centre = _polygon(plane)
+        if np.hypot(*centre) <= search_radius:
+            blobs.append(Blob(centre, area / disc, _roundness(plane), pts))
+    return blobs
+
+
+def changed(
+    image: NDArray[np.uint8],
+    previous: NDArray[np.uint8],
+    previous_to_image: Array,
+    box: tuple[int, int, int, int],
+    threshold: float = 40.0,
+) -> NDArray[np.bool_]:
+    """Where ``image`` differs from ``previous`` mapped onto it, within ``box`` (x0, y0, x1, y1).
+
+    A pixel has changed if any channel differs by more than ``threshold`` grey levels after both
+    are smoothed a little (sensor noise and JPEG are not a change) [ours]; the mask is dilated by
+    2 pixels so that a tip's edge counts with its inside.
+    """
+    x0, y0, x1, y1 = box
+    shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
+    warped = cv2.warpPerspective(previous, shift @ previous_to_image, (x1 - x0, y1 - y0))
+    a = cv2.GaussianBlur(image[y0:y1, x0:x1], (5, 5), 0).astype(np.int16)
+    b = cv2.GaussianBlur(warped, (5, 5), 0).astype(np.int16)
+    diff = (np.abs(a - b).max(axis=2) > threshold).astype(np.uint8)
+    return np.asarray(cv2.dilate(diff, np.ones((5, 5), np.uint8)), bool)

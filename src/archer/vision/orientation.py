@@ -1,0 +1,136 @@
+"""Which way is up on the target plane: declared, or measured from the scene.
+
+The rings alone cannot show the camera's roll (the face is round), so the plane's axes come from
+one of [ours]:
+
+- a **declared** roll (the user's word or the camera mount's level), passed to the detector;
+- an **ArUco marker** (OpenCV's ``aruco``, 4×4_50 dictionary) fixed square to the boss: its
+  edges are the plane's horizontal and vertical;
+- the **boss or paper edges**: straight edges outside the face, mapped to the plane by the
+  rings' perspective, are horizontal or vertical there; their angle modulo 90° is the roll
+  left over after assuming a level camera (:func:`from_edges`).
+
+Without either the camera is assumed level, and the detector lowers its confidence and says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from archer._validation import Array
+from archer.vision.face import to_plane
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """A correction of the plane's axes and where it came from.
+
+    Attributes:
+        rotation_deg: the rotation to apply to the plane's axes after a level orientation.
+        source: ``"declared"``, ``"ArUco marker"``, ``"boss or paper edges"`` or
+            ``"assumed level"``.
+        sigma_deg: its uncertainty (one standard deviation), degrees.
+    """
+
+    rotation_deg: float
+    source: str
+    sigma_deg: float
+
+    @property
+    def measured(self) -> bool:
+        """Whether the orientation was declared or measured (not assumed)."""
+        return self.source != "assumed level"
+
+
+_ARUCO = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+_LSD = cv2.createLineSegmentDetector()
+
+
+def _angle(d: Array) -> float:
+    return float(np.degrees(np.arctan2(d[1], d[0])))
+
+
+def _wrap(angle: float, period: float) -> float:
+    return float((angle + period / 2) % period - period / 2)
+
+
+def _apart(angles: Array, mids: Array, gap: float = 0.3) -> bool:
+    """Whether agreeing segments come from two edges of the boss or paper, not one object:
+    two of them perpendicular, or parallel lines ``gap`` face radii or more apart (the two
+    edges of a shaft are parallel and close) [ours]."""
+    vertical = np.abs((angles + 45) % 180 - 90) < 45  # within 45° of the plane's vertical
+    for group, coord in ((vertical, 0), (~vertical, 1)):
+        if group.sum() >= 2 and np.ptp(mids[group, coord]) >= gap:
+            return True
+    return bool(vertical.any() and (~vertical).any())
+
+
+def from_marker(gray: NDArray[np.uint8], g: Array) -> Orientation | None:
+    """The rotation that makes a visible ArUco marker's edges the plane's axes, or ``None``.
+
+    The marker's top edge (corner 0 → 1) runs to the archer's right (−lateral), its left edge
+    (corner 0 → 3) downwards.
+    """
+    corners, ids, _ = _ARUCO.detectMarkers(gray)
+    if ids is None or not len(ids):
+        return None
+    angles = []
+    for quad in corners:
+        p = to_plane(g, np.asarray(quad, float).reshape(4, 2))
+        for a, b, want in ((0, 1, 180.0), (3, 2, 180.0), (0, 3, -90.0), (1, 2, -90.0)):
+            angles.append(_wrap(want - _angle(p[b] - p[a]), 360.0))
+    return Orientation(float(np.median(angles)), "ArUco marker", 0.3)
+
+
+def from_edges(
+    gray: NDArray[np.uint8],
+    g: Array,
+    face_px: float,
+    *,
+    min_length: float = 1.5,
+    tolerance_deg: float = 0.6,
+    max_deg: float = 10.0,
+) -> Orientation | None:
+    """The rotation that makes the straight edges around the face axis-aligned, or ``None``.
+
+    Line segments (OpenCV's line segment detector) outside the face, within three face radii,
+    mapped to the plane, give their directions modulo 90°; the direction with the most plane
+    length within ±``tolerance_deg`` wins if it lies within ±``max_deg``, holds at least
+    ``min_length`` face radii of edges and half the length of all segments in that range, and
+    comes from two edges (:func:`_apart`) [ours].
+
+    Args:
+        gray: the photo, grey.
+        g: the image → plane map in face radii, oriented for a level camera, in ``gray``'s
+            pixels.
+        face_px: the face radius in pixels, roughly.
+    """
+    lines = _LSD.detect(gray)[0]
+    if lines is None:
+        return None
+    seg = np.asarray(lines, float).reshape(-1, 4)
+    seg = seg[np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]) >= max(0.15 * face_px, 8)]
+    if not len(seg):
+        return None
+    a, b = to_plane(g, seg[:, :2]), to_plane(g, seg[:, 2:])
+    ra, rb = np.hypot(*a.T), np.hypot(*b.T)
+    keep = (ra > 1.03) & (rb > 1.03) & (ra < 3) & (rb < 3)
+    d, mid = (b - a)[keep], ((a + b) / 2)[keep]
+    length = np.hypot(*d.T)
+    raw = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    dev = (raw + 45) % 90 - 45
+    ok = np.abs(dev) <= max_deg
+    dev, length, mid, raw = dev[ok], length[ok], mid[ok], raw[ok]
+    if length.sum() < min_length:
+        return None
+    support = np.array([length[np.abs(dev - x) <= tolerance_deg].sum() for x in dev])
+    best = dev[int(np.argmax(support))]
+    near = np.abs(dev - best) <= tolerance_deg
+    if length[near].sum() < max(min_length, 0.5 * length.sum()) or not _apart(raw[near], mid[near]):
+        return None
+    angle = -float(np.average(dev[near], weights=length[near]))
+    return Orientation(angle, "boss or paper edges", 0.4)
