@@ -1,63 +1,176 @@
-"""Camera feedback: detector accuracy and speed, and the closed loop against the numeric loop.
+"""Camera feedback without calibration: accuracy, refusals, confidence, speed, calibration memory,
+and the closed loop against the numeric loop.
 
-    PYTHONPATH=src python benchmarks/bench_vision.py                 # 1,000 images, 100 sessions
-    PYTHONPATH=src python benchmarks/bench_vision.py --images 100 --sessions 10   # quick look
+    PYTHONPATH=src nice -n 10 python benchmarks/bench_vision.py --images 200 --sessions 100
+    PYTHONPATH=src python benchmarks/bench_vision.py --images 20 --sessions 5 --timed 10  # quick
 
-Part 1 renders ``--images`` photos of the benchmark's distribution (random hit on the face, camera
-pose, lighting, noise, blur and JPEG; :func:`archer.vision.render.random_rendering`, image i from
-``SeedSequence(2026, spawn_key=(i,))``) and detects each. A *silent wrong answer* is a detection
-more than 5 cm off that was returned as reliable (confidence ≥ 0.5). Timing: :func:`detect` alone
-on the decoded 640×480 array, one process, after a warm-up call.
-
-Part 2 runs ``--sessions`` ARCHER sessions (seed s = 0..n−1, default hyper-parameters, stop at
-the first hit within 5 cm, at most 60 shots) twice: the numeric loop (``run_session`` on the
-simulator) and the closed loop (``run_camera_session``: every feedback measured in a 1280×960
-photo of the whole boss).
+Part 1 draws ``--images`` photos of each named set (:func:`archer.vision.scenes.make_set`:
+``clean``, ``typical``, ``hard``, ``real_arrow``; photo i from ``SeedSequence(2026,
+spawn_key=(crc32(name), i))``) and detects each with the shipped defaults and no calibration,
+told only the face's diameter (and given the previous photo where an older arrow is in it). An
+*answer* is a detection at confidence ≥ 0.5; a *confidently wrong* answer is one more than 5 cm
+off. Part 2 bins the confidence of every detection against the fraction within 2 cm (the
+calibration curve; ``--figure`` writes it). Part 3 times :func:`detect` alone on decoded arrays
+at 640×480 and 1280×960. Part 4 measures the peak memory (``tracemalloc``) of sampling the
+calibration pixels from 4 … 32 photos. Part 5 runs ``--sessions`` ARCHER sessions (stop at the
+first measured hit within 5 cm, at most 60 shots) with simulator feedback and through the camera
+(``run_camera_session``, 1280×960 photos with the typical set's imaging conditions).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
+import os
 import time
+import tracemalloc
+import zlib
+from collections.abc import Iterator
 
 import numpy as np
 from joblib import Parallel, delayed
 
 from archer import ARCHER, ArcheryTask, run_session
 from archer.runs.camera import run_camera_session
-from archer.vision import VisionError, default_model, detect
-from archer.vision.scenes import random_rendering
+from archer.vision import DetectorConfig, VisionError, detect
+from archer.vision.colour import training_pixels
+from archer.vision.scenes import SET_NAMES, SETS, make_sample, random_rendering
 
 ROOT_SEED = 2026
+GOALS = {"clean": (95, 2), "typical": (90, 3), "hard": (60, 6), "real_arrow": (70, 8)}
 
 
-def one_image(i: int) -> tuple[str, float, float]:
-    """(outcome, error in metres or nan, confidence or nan) of image ``i``."""
-    shot = random_rendering(np.random.SeedSequence(ROOT_SEED, spawn_key=(i,)))
+def sample(name: str, i: int, size: tuple[int, int] = (640, 480)):
+    """Photo ``i`` of set ``name``."""
+    key = zlib.crc32(name.encode())
+    return make_sample(SETS[name], np.random.SeedSequence(ROOT_SEED, spawn_key=(key, i)), size)
+
+
+def one_image(name: str, i: int) -> dict[str, object]:
+    """Outcome, error (m, nan if none), confidence and orientation of photo ``i`` of ``name``."""
+    shot = sample(name, i)
+    config = DetectorConfig(face_diameter=shot.face_diameter, tip_diameter=shot.tip_diameter)
+    row: dict[str, object] = {"set": name, "style": shot.style, "error": np.nan, "conf": 0.0}
     try:
-        found = detect(shot.image)
+        found = detect(shot.image, config=config, previous=shot.previous)
     except VisionError as exc:
-        return type(exc).__name__, np.nan, np.nan
-    error = float(np.linalg.norm(found.hit - shot.hits[0]))
-    return ("reliable" if found.reliable else "low confidence"), error, found.confidence
+        row["outcome"] = type(exc).__name__
+        return row
+    row.update(
+        outcome="answer" if found.reliable else "low confidence",
+        error=float(np.linalg.norm(found.hit - shot.hit)),
+        conf=found.confidence,
+        orientation=found.orientation,
+    )
+    return row
 
 
-def detection_times(n: int) -> np.ndarray:
-    """Seconds per :func:`detect` call on ``n`` images, in this process."""
-    default_model().lookup_table  # noqa: B018 - build the table before timing
-    times = []
+def accuracy(rows: list[dict[str, object]]) -> None:
+    print("\n## Without calibration: answers (confidence ≥ 0.5) and their errors\n")
+    print(
+        "| set | photos | answered % (goal) | median mm (goal) | p95 mm | within 2 cm % | "
+        "> 5 cm at ≥ 0.5 | refusals |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
+    for name in SET_NAMES:
+        mine = [r for r in rows if r["set"] == name]
+        if not mine:
+            continue
+        ans = np.array([r["outcome"] == "answer" for r in mine])
+        err = 1000 * np.array([float(r["error"]) for r in mine])  # type: ignore[arg-type]
+        e = err[ans]
+        goal_a, goal_m = GOALS[name]
+        refusals: dict[str, int] = {}
+        for r in mine:
+            if r["outcome"] != "answer":
+                refusals[str(r["outcome"])] = refusals.get(str(r["outcome"]), 0) + 1
+        med = f"{np.median(e):.2f}" if e.size else "–"
+        p95 = f"{np.percentile(e, 95):.2f}" if e.size else "–"
+        within = f"{100 * np.mean(e <= 20):.1f}" if e.size else "–"
+        print(
+            f"| {name} | {len(mine)} | {100 * ans.mean():.1f} ({goal_a}) | {med} ({goal_m}) | "
+            f"{p95} | {within} | {int(np.sum(e > 50))} | "
+            + ", ".join(f"{k} {v}" for k, v in sorted(refusals.items(), key=lambda kv: -kv[1]))
+            + " |"
+        )
+
+
+def calibration_curve(rows: list[dict[str, object]], figure: str | None) -> None:
+    got = [r for r in rows if np.isfinite(float(r["error"]))]  # type: ignore[arg-type]
+    conf = np.array([float(r["conf"]) for r in got])  # type: ignore[arg-type]
+    ok = np.array([float(r["error"]) <= 0.02 for r in got])  # type: ignore[arg-type]
+    edges = np.array([0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0001])
+    print("\n## Calibration: confidence of every detection vs. within 2 cm\n")
+    print("| confidence | detections | within 2 cm % |\n|---|---:|---:|")
+    centres, fractions = [], []
+    for lo, hi in itertools.pairwise(edges):
+        sel = (conf >= lo) & (conf < hi)
+        if sel.any():
+            print(f"| {lo:.1f}–{min(hi, 1.0):.1f} | {sel.sum()} | {100 * ok[sel].mean():.1f} |")
+            centres.append(float(conf[sel].mean()))
+            fractions.append(float(ok[sel].mean()))
+    hard = [r for r in got if r["set"] == "hard" and float(r["conf"]) >= 0.5]  # type: ignore[arg-type]
+    if hard:
+        within = np.mean([float(r["error"]) <= 0.02 for r in hard])  # type: ignore[arg-type]
+        print(f"\nhard set, answers at confidence ≥ 0.5 within 2 cm: {100 * within:.1f} %")
+    if figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(4.5, 3.4))
+        ax.plot(centres, fractions, "o-", label="renderer's four sets")
+        ax.axvline(0.5, color="grey", lw=0.8, ls="--")
+        ax.set_xlabel("confidence (bin mean)")
+        ax.set_ylabel("fraction within 2 cm")
+        ax.set_ylim(0, 1.02)
+        ax.set_xlim(0, 1)
+        ax.legend(loc="lower right")
+        fig.tight_layout()
+        fig.savefig(figure, dpi=120)
+        print(f"\nwrote {figure}")
+
+
+def timing(n: int) -> None:
+    print(f"\n## Detection time ({n} typical photos per size, one process)\n")
+    print(f"load average before: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores\n")
+    print("| size | median ms | p95 ms |\n|---|---:|---:|")
+    for size in ((640, 480), (1280, 960)):
+        shots = [sample("typical", i, size) for i in range(n)]
+        times = []
+        for shot in shots:
+            config = DetectorConfig(face_diameter=shot.face_diameter)
+            start = time.perf_counter()
+            try:
+                detect(shot.image, config=config)
+            except VisionError:
+                pass
+            times.append(1000 * (time.perf_counter() - start))
+        print(f"| {size[0]}×{size[1]} | {np.median(times):.1f} | {np.percentile(times, 95):.1f} |")
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+
+
+def calibration_memory() -> None:
+    print("\n## Calibration memory: sampling labelled pixels from N photos (640×480)\n")
+    print("| photos | peak MiB |\n|---:|---:|")
+    for n in (4, 8, 16, 32):
+        images, labels = itertools.tee(rendered(n))  # zip reads them in step: one photo held
+        tracemalloc.start()
+        training_pixels((p[0] for p in images), (p[1] for p in labels))
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        print(f"| {n} | {peak / 2**20:.1f} |")
+
+
+def rendered(n: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Photos 0 … n − 1 and their labels, rendered on demand (nothing kept)."""
     for i in range(n):
-        image = random_rendering(np.random.SeedSequence(ROOT_SEED, spawn_key=(i,))).image
-        start = time.perf_counter()
-        try:
-            detect(image)
-        except VisionError:
-            pass
-        times.append(time.perf_counter() - start)
-    return np.array(times)
+        shot = random_rendering(np.random.SeedSequence(ROOT_SEED, spawn_key=(i,)))
+        yield shot.image, shot.labels
 
 
-def one_session(seed: int) -> dict[str, float]:
+def one_session(seed: int) -> dict[str, object]:
     """First hits of the numeric and the closed loop for ARCHER seed ``seed``."""
     task = ArcheryTask()
     numeric = run_session(task, ARCHER(task.theta0, seed=seed), trials=60, stop_within=0.05)
@@ -68,87 +181,59 @@ def one_session(seed: int) -> dict[str, float]:
         stop_within=0.05,
         seed=np.random.SeedSequence(seed, spawn_key=(1,)),
     )
-    last = closed.trials[-1]
-    stop_true = np.inf if last.true_hit is None else float(np.hypot(*last.true_hit))
     return {
         "numeric": numeric.first_hit(0.05) or np.inf,
         "closed_stop": closed.n_trials if closed.stop_reason == "within" else np.inf,
         "closed_true": closed.first_hit(0.05) or np.inf,
-        "stop_true_distance": stop_true,
         "unmeasured": sum(not t.told for t in closed.trials),
-        "fallbacks": sum(t.fallback for t in closed.trials),
         "errors": closed.measurement_errors.tolist(),
     }
 
 
-def summary(values: np.ndarray) -> str:
-    done = values[np.isfinite(values)]
-    q = np.percentile(done, [25, 50, 75, 90]) if done.size else [np.nan] * 4
-    top = done.max() if done.size else np.nan
-    return (
-        f"{q[0]:5.1f} {q[1]:6.1f} {q[2]:5.1f} {q[3]:5.1f} {top:5.0f}"
-        f" {np.mean(done):6.2f} {values.size - done.size:6d}"
+def sessions(n: int, jobs: int) -> None:
+    res = Parallel(n_jobs=jobs)(delayed(one_session)(s) for s in range(n))
+    print(f"\n## The closed loop: first hit within 5 cm, ARCHER, {n} sessions (60 shots max)\n")
+    print("| loop | solved % | median | mean (solved) |\n|---|---:|---:|---:|")
+    for label, key in (
+        ("numeric (simulator feedback)", "numeric"),
+        ("camera: shot where the loop stopped", "closed_stop"),
+        ("camera: first true hit", "closed_true"),
+    ):
+        v = np.array([float(r[key]) for r in res])  # type: ignore[arg-type]
+        done = v[np.isfinite(v)]
+        print(
+            f"| {label} | {100 * done.size / v.size:.1f} | {np.median(v):.1f} | {done.mean():.2f} |"
+        )
+    errs = 1000 * np.concatenate([r["errors"] for r in res])  # type: ignore[misc]
+    print(
+        f"\ncamera loop: {sum(int(r['unmeasured']) for r in res)} shots unmeasured (told as "  # type: ignore[call-overload]
+        f"failures); measurement error of told shots median {np.median(errs):.2f} mm, max "
+        f"{errs.max():.2f} mm ({errs.size} shots)"
     )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--images", type=int, default=1000)
-    parser.add_argument("--timed", type=int, default=200, help="images timed in one process")
+    parser.add_argument("--images", type=int, default=200, help="photos per set")
+    parser.add_argument("--timed", type=int, default=30, help="photos timed per size")
     parser.add_argument("--sessions", type=int, default=100)
-    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--figure", default=None, help="write the calibration curve here")
+    parser.add_argument("--sets", default=",".join(SET_NAMES))
     args = parser.parse_args()
-
-    rows = Parallel(n_jobs=args.jobs)(delayed(one_image)(i) for i in range(args.images))
-    outcomes = np.array([r[0] for r in rows])
-    errors = np.array([r[1] for r in rows])
-    conf = np.array([r[2] for r in rows])
-    print(f"\n## Detector accuracy over {args.images} rendered 640x480 images\n")
-    print("| outcome | images |\n|---|---:|")
-    for name in sorted(set(outcomes), key=lambda n: -np.sum(outcomes == n)):
-        print(f"| {name} | {np.sum(outcomes == name)} |")
-    rel = outcomes == "reliable"
-    got = np.isfinite(errors)
-    print("\n| hit error (mm) | median | p95 | p99 | max |\n|---|---:|---:|---:|---:|")
-    for label, sel in (("reliable detections", rel), ("all detections", got)):
-        e = 1000 * errors[sel]
-        print(
-            f"| {label} ({sel.sum()}) | {np.median(e):.2f} | {np.percentile(e, 95):.2f} | "
-            f"{np.percentile(e, 99):.2f} | {e.max():.2f} |"
+    print(f"load average at start: {os.getloadavg()} on {os.cpu_count()} cores")
+    names = args.sets.split(",")
+    if args.images:
+        rows = Parallel(n_jobs=args.jobs)(
+            delayed(one_image)(name, i) for name in names for i in range(args.images)
         )
-    silent = int(np.sum(rel & (errors > 0.05)))
-    print(
-        f"\nerrors > 1.5 cm: {int(np.sum(got & (errors > 0.015)))}; > 5 cm: "
-        f"{int(np.sum(got & (errors > 0.05)))}, of which returned as reliable (silent wrong "
-        f"answers): {silent}; median confidence {np.nanmedian(conf):.2f}"
-    )
-
-    times = 1000 * detection_times(args.timed)
-    print(f"\n## Detection time, 640x480, one process, {args.timed} images\n")
-    print("| median ms | p95 ms | max ms |\n|---:|---:|---:|")
-    print(f"| {np.median(times):.1f} | {np.percentile(times, 95):.1f} | {times.max():.1f} |")
-
+        accuracy(rows)
+        calibration_curve(rows, args.figure)
+    if args.timed:
+        timing(args.timed)
+        calibration_memory()
     if args.sessions:
-        res = Parallel(n_jobs=args.jobs)(delayed(one_session)(s) for s in range(args.sessions))
-        print(f"\n## First hit within 5 cm, ARCHER, {args.sessions} sessions (shots, 60 max)\n")
-        print("| loop | p25 | median | p75 | p90 | max | mean | no hit |")
-        print("|---|---:|---:|---:|---:|---:|---:|---:|")
-        for label, key in (
-            ("numeric (simulator feedback)", "numeric"),
-            ("closed: shot where the loop stopped", "closed_stop"),
-            ("closed: first true hit", "closed_true"),
-        ):
-            cells = summary(np.array([r[key] for r in res], float)).split()
-            print(f"| {label} | " + " | ".join(cells) + " |")
-        stop_d = np.array([r["stop_true_distance"] for r in res])
-        errs = 1000 * np.concatenate([r["errors"] for r in res])
-        print(
-            f"\nclosed loop: {sum(r['unmeasured'] for r in res)} shots unmeasured (not told), "
-            f"{sum(r['fallbacks'] for r in res)} fallback shots; stops whose true hit was "
-            f"outside 5 cm: {int(np.sum(np.isfinite(stop_d) & (stop_d >= 0.05)))}; measurement "
-            f"error of told shots median {np.median(errs):.2f} mm, p95 "
-            f"{np.percentile(errs, 95):.2f} mm, max {errs.max():.2f} mm ({errs.size} shots)"
-        )
+        sessions(args.sessions, args.jobs)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ OpenCV is imported only when a command runs, so ``archer`` works without the ``v
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
@@ -39,30 +40,54 @@ def render_cmd(
     out_dir: Annotated[Path, typer.Argument(help="Folder for the photos, labels and truth.")],
     count: Annotated[int, typer.Option(help="How many photos.")] = 4,
     seed: int = typer.Option(0, help="Root seed; photo i uses SeedSequence(seed, spawn_key=(i,))."),
+    set_name: Annotated[
+        str | None,
+        typer.Option(
+            "--set", help="A named set: clean, typical, hard, real_arrow (default: the demo's)."
+        ),
+    ] = None,
 ) -> None:
-    """Write random labelled photos: NAME.jpg, NAME.labels.png (for calibrate), NAME.json."""
+    """Write random labelled photos: NAME.jpg, NAME.labels.png (for calibrate), NAME.json
+    (truth), and NAME.previous.jpg where a set's photo has an older arrow in it."""
     import cv2
 
     from archer._validation import at_least
     from archer.vision.colour import label_path
-    from archer.vision.scenes import random_rendering
+    from archer.vision.scenes import make_set, random_rendering
 
     at_least(count, 1, "count")
     out_dir.mkdir(parents=True, exist_ok=True)
+    samples = make_set(set_name, count, seed) if set_name is not None else None
     for i in range(count):
-        shot = random_rendering(np.random.SeedSequence(seed, spawn_key=(i,)))
+        if samples is None:
+            shot, previous, face = (
+                random_rendering(np.random.SeedSequence(seed, spawn_key=(i,))),
+                None,
+                0.5,
+            )
+        else:
+            shot, previous, face = (
+                samples[i].rendering,
+                samples[i].previous,
+                samples[i].face_diameter,
+            )
         image = out_dir / f"shot_{i + 1:03d}.jpg"
         cv2.imwrite(str(image), shot.image, [cv2.IMWRITE_JPEG_QUALITY, 100])
         cv2.imwrite(str(label_path(image)), shot.labels)
+        if previous is not None:
+            cv2.imwrite(
+                str(image.with_suffix(".previous.jpg")), previous, [cv2.IMWRITE_JPEG_QUALITY, 100]
+            )
         truth = {
             "hits": shot.hits.tolist(),
+            "face_diameter": face,
             "centre_px": shot.centre_px.tolist(),
             "tips_px": shot.tips_px.tolist(),
             "plane_to_image": shot.plane_to_image.tolist(),
         }
         image.with_suffix(".json").write_text(json.dumps(truth, indent=1))
-        lat, ver = shot.hits[0]
-        typer.echo(f"{image}  true hit ({lat:+.4f}, {ver:+.4f}) m")
+        lat, ver = shot.hits[-1]
+        typer.echo(f"{image}  true hit ({lat:+.4f}, {ver:+.4f}) m, face {face} m")
 
 
 @app.command("calibrate")
@@ -74,45 +99,62 @@ def calibrate_cmd(
         "colours.json"
     ),
     components: Annotated[int, typer.Option(help="Mixture components per ring colour.")] = 2,
-    seed: Annotated[int, typer.Option(help="Seed of the pixel subsample and of EM.")] = 0,
+    seed: Annotated[int, typer.Option(help="Seed of the pixel sample and of EM.")] = 0,
     max_pixels: Annotated[
-        int, typer.Option(help="Pixels used per labelled class, at most.")
+        int, typer.Option(help="Pixels kept per labelled class, at most (a uniform sample).")
     ] = 4000,
 ) -> None:
-    """Fit the face and tip colour models (YUV GMMs) from labelled photos.
+    """Fit the face and tip colour models (YUV GMMs) from labelled photos, for a face or tip
+    that is not standard (a standard face needs no calibration).
 
     Labels: NAME.labels.png beside each NAME.jpg, one 8-bit value per pixel: 0 other, 1 gold,
     2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 255 unlabelled (``archer vision render``
-    writes such files).
+    writes such files). The photos are read one at a time: memory does not grow with their
+    number.
     """
+    from rich.progress import Progress
+
     from archer.vision.colour import (
         CLASS_NAMES,
-        calibrate,
         confusion,
+        fit_model,
         label_path,
         read_labels,
         training_pixels,
     )
     from archer.vision.detect import read_image
 
-    photos = [read_image(p) for p in images]
-    labels = [
-        read_labels(label_path(p), im.shape[:2]) for p, im in zip(images, photos, strict=True)
-    ]
-    source = f"archer vision calibrate on {len(images)} photo(s): " + " ".join(
-        p.name for p in images
-    )
-    model = calibrate(
-        photos,
-        labels,
-        components_per_colour=components,
-        max_pixels=max_pixels,
-        seed=seed,
-        source=source,
-    )
+    photos = (read_image(p) for p in images)
+    shapes: list[tuple[int, int]] = []
+
+    def labels() -> Iterator[np.ndarray]:
+        for path, shape in zip(images, shapes, strict=False):
+            yield read_labels(label_path(path), shape)
+
+    def photos_noting_shape() -> Iterator[np.ndarray]:
+        for photo in photos:
+            shapes.append(photo.shape[:2])
+            yield photo
+
+    with Progress(transient=True) as bar:
+        task = bar.add_task("sampling labelled pixels", total=len(images))
+        pixels = training_pixels(
+            photos_noting_shape(),
+            labels(),
+            max_pixels=max_pixels,
+            seed=seed,
+            progress=lambda i: bar.update(task, completed=i),
+        )
+        bar.add_task("fitting the mixtures", total=None)
+        source = (
+            f"archer vision calibrate on {len(images)} photo(s): "
+            + " ".join(p.name for p in images[:20])
+            + (" …" if len(images) > 20 else "")
+        )
+        model = fit_model(pixels, components_per_colour=components, seed=seed, source=source)
     model.save(out)
-    table = confusion(model, training_pixels(photos, labels))
-    typer.echo(f"wrote {out}; labelled pixels classified as their own label:")
+    table = confusion(model, pixels)
+    typer.echo(f"wrote {out}; sampled labelled pixels classified as their own label:")
     for name in CLASS_NAMES.values():
         if name in table:
             typer.echo(f"  {name:6s} {100 * table[name].get(name, 0.0):6.2f} %")
@@ -125,7 +167,8 @@ def detect_cmd(
         Path | None, typer.Option(help="Save the photo with the detection drawn on it.")
     ] = None,
     model: Annotated[
-        Path | None, typer.Option(help="Colour models from calibrate (default: shipped).")
+        Path | None,
+        typer.Option(help="Colour models from calibrate (default: adapted to the photo)."),
     ] = None,
     face_diameter: Annotated[
         float, typer.Option(help="Face diameter, metres (the scale of the hit).")
@@ -138,6 +181,16 @@ def detect_cmd(
         typer.Option(
             help="Accept hits up to this far from the centre, metres (default: the face)."
         ),
+    ] = None,
+    roll: Annotated[
+        float | None,
+        typer.Option(
+            help="The camera's roll, degrees, if known (default: measured, or assumed level)."
+        ),
+    ] = None,
+    previous: Annotated[
+        Path | None,
+        typer.Option(help="The photo before this arrow was shot: report only the new arrow."),
     ] = None,
 ) -> None:
     """Print the hit (lateral, vertical) in metres; +lateral is the archer's left, + is up.
@@ -152,15 +205,21 @@ def detect_cmd(
     from archer.vision.detect import DetectorConfig, detect, read_image
 
     config = DetectorConfig(
-        face_diameter=face_diameter, tip_diameter=tip_diameter, max_radius=max_radius
+        face_diameter=face_diameter,
+        tip_diameter=tip_diameter,
+        max_radius=max_radius,
+        roll_deg=roll,
     )
     photo = read_image(image)
-    found = detect(photo, ColourModel.load(model) if model else None, config)
+    before = read_image(previous) if previous is not None else None
+    found = detect(photo, ColourModel.load(model) if model else None, config, previous=before)
     lat, ver = found.hit
     typer.echo(
         f"hit: lateral {lat:+.4f} m, vertical {ver:+.4f} m (distance {found.distance:.4f} m), "
-        f"confidence {found.confidence:.2f}"
+        f"confidence {found.confidence:.2f}; orientation: {found.orientation}"
     )
+    for note in found.notes:
+        typer.echo(f"  note: {note}")
     if show is not None:
         if not cv2.imwrite(str(show), annotate(photo, found, config)):
             raise OSError(f"could not write {show}")

@@ -16,7 +16,7 @@ label per pixel: 0 other, 1 gold, 2 red, 3 blue, 4 black, 5 white, 6 arrow tip, 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -195,35 +195,68 @@ def default_model() -> ColourModel:
     return _DEFAULT[0]
 
 
-def training_pixels(
-    images: Sequence[NDArray[np.uint8]], labels: Sequence[NDArray[np.uint8]], erode: int = 1
+def image_pixels(
+    image: NDArray[np.uint8], labels: NDArray[np.uint8], erode: int = 1, index: int = 0
 ) -> dict[int, Array]:
-    """YUV pixels of each labelled class, away from the class boundaries by ``erode`` pixels."""
-    if len(images) != len(labels) or not images:
-        raise ValueError(
-            f"need one label image per image (≥ 1), got {len(images)} and {len(labels)}"
+    """YUV pixels of each labelled class of one photo, away from the class boundaries by
+    ``erode`` pixels; ``index`` names the photo in errors."""
+    if image.ndim != 3 or image.shape[:2] != labels.shape:
+        raise ImageError(
+            f"image {index} has shape {image.shape} but its labels have shape {labels.shape}"
         )
-    found: dict[int, list[Array]] = {}
+    unknown = set(np.unique(labels).tolist()) - set(CLASS_NAMES) - {IGNORE}
+    if unknown:
+        raise ValueError(f"labels of image {index} hold unknown label values {sorted(unknown)}")
+    yuv = cv2.cvtColor(image, cv2.COLOR_BGR2YUV).astype(float)
     kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
-    for i, (img, lab) in enumerate(zip(images, labels, strict=True)):
-        if img.ndim != 3 or img.shape[:2] != lab.shape:
-            raise ImageError(
-                f"image {i} has shape {img.shape} but its labels have shape {lab.shape}"
-            )
-        unknown = set(np.unique(lab).tolist()) - set(CLASS_NAMES) - {IGNORE}
-        if unknown:
-            raise ValueError(f"labels of image {i} hold unknown label values {sorted(unknown)}")
-        yuv = cv2.cvtColor(img, cv2.COLOR_BGR2YUV).astype(float)
-        for cls in CLASS_NAMES:
-            mask = cv2.erode((lab == cls).astype(np.uint8), kernel) if erode else lab == cls
-            if np.any(mask):
-                found.setdefault(cls, []).append(yuv[mask.astype(bool)])
-    return {cls: np.concatenate(parts) for cls, parts in found.items()}
+    found = {}
+    for cls in CLASS_NAMES:
+        mask = cv2.erode((labels == cls).astype(np.uint8), kernel) if erode else labels == cls
+        if np.any(mask):
+            found[cls] = yuv[mask.astype(bool)]
+    return found
+
+
+def training_pixels(
+    images: Iterable[NDArray[np.uint8]],
+    labels: Iterable[NDArray[np.uint8]],
+    *,
+    max_pixels: int = 4000,
+    seed: int = 0,
+    erode: int = 1,
+    progress: Callable[[int], None] | None = None,
+) -> dict[int, Array]:
+    """A uniform sample of at most ``max_pixels`` YUV pixels of each labelled class, streamed.
+
+    The photos are read one at a time (``images`` and ``labels`` may be generators), so memory
+    does not grow with their number: every pixel gets a uniform random key and each class keeps
+    the ``max_pixels`` pixels with the smallest keys (bottom-k sampling, a reservoir sample
+    [Vitter 1985]). Seeded: the same photos in the same order give the same sample.
+    ``progress(i)`` is called after photo i (1-based).
+    """
+    at_least(max_pixels, 10, "max_pixels")
+    rng = np.random.default_rng(seed)
+    kept: dict[int, tuple[Array, Array]] = {}  # class -> (keys, pixels)
+    count = 0
+    for count, (img, lab) in enumerate(zip(images, labels, strict=True), 1):
+        for cls, x in image_pixels(img, lab, erode, count - 1).items():
+            keys = rng.random(len(x))
+            if cls in kept:
+                keys, x = np.r_[kept[cls][0], keys], np.vstack([kept[cls][1], x])
+            if len(keys) > max_pixels:
+                top = np.argpartition(keys, max_pixels)[:max_pixels]
+                keys, x = keys[top], x[top]
+            kept[cls] = (keys, x)
+        if progress is not None:
+            progress(count)
+    if count == 0:
+        raise ValueError("need at least one labelled photo, got none")
+    return {cls: x[np.argsort(keys)] for cls, (keys, x) in kept.items()}
 
 
 def calibrate(
-    images: Sequence[NDArray[np.uint8]],
-    labels: Sequence[NDArray[np.uint8]],
+    images: Iterable[NDArray[np.uint8]],
+    labels: Iterable[NDArray[np.uint8]],
     *,
     components_per_colour: int = 2,
     tip_components: int = 2,
@@ -233,19 +266,41 @@ def calibrate(
     seed: int = 0,
     source: str = "",
 ) -> ColourModel:
-    """Fit the face and tip mixtures from labelled example images.
+    """Fit the face and tip mixtures from labelled example images (streamed, see
+    :func:`training_pixels`); :func:`fit_model` documents the arguments."""
+    pixels = training_pixels(images, labels, max_pixels=max_pixels, seed=seed)
+    return fit_model(
+        pixels,
+        components_per_colour=components_per_colour,
+        tip_components=tip_components,
+        background_components=background_components,
+        quantile=quantile,
+        seed=seed,
+        source=source,
+    )
+
+
+def fit_model(
+    pixels: dict[int, Array],
+    *,
+    components_per_colour: int = 2,
+    tip_components: int = 2,
+    background_components: int = 4,
+    quantile: float = 0.005,
+    seed: int = 0,
+    source: str = "",
+) -> ColourModel:
+    """Fit the face and tip mixtures to sampled pixels of each class.
 
     Args:
-        images: BGR ``uint8`` photos.
-        labels: one label image per photo (module docstring for the values); every ring colour
-            and the tip must be labelled somewhere.
+        pixels: YUV pixels per class (:func:`training_pixels`); every ring colour and the tip
+            must be present.
         components_per_colour: mixture components per ring colour.
         tip_components: mixture components of the tip model.
         background_components: components of the background model, fitted on the pixels
             labelled *other*; 0 for none (the paper's two models alone).
-        max_pixels: at most this many pixels per class are used (a seeded subsample).
         quantile: each threshold lets this fraction of its own training pixels fail [ours].
-        seed: seed of the subsample and of the EM initialisation.
+        seed: seed of the EM initialisation.
         source: a note stored in the model (where its data came from).
 
     Returns:
@@ -256,18 +311,13 @@ def calibrate(
     at_least(components_per_colour, 1, "components_per_colour")
     at_least(tip_components, 1, "tip_components")
     at_least(background_components, 0, "background_components")
-    at_least(max_pixels, 10, "max_pixels")
     if not 0 < quantile < 0.5:
         raise ValueError(f"quantile must lie in (0, 0.5), got {quantile}")
-    pixels = training_pixels(images, labels)
     missing = [CLASS_NAMES[c] for c in (*RING_CLASSES, TIP) if len(pixels.get(c, ())) < 10]
     if missing:
         raise ValueError(f"the labels hold (almost) no pixels of: {', '.join(missing)}")
-    rng = np.random.default_rng(seed)
 
     def fit(x: Array, k: int, cls: int) -> Mixture:
-        if len(x) > max_pixels:
-            x = x[rng.choice(len(x), max_pixels, replace=False)]
         gmm = GaussianMixture(k, covariance_type="full", reg_covar=1.0, random_state=seed).fit(x)
         return Mixture(gmm.weights_, gmm.means_, gmm.covariances_, np.full(k, cls, np.int64))
 

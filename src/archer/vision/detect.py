@@ -247,7 +247,9 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
         region = np.ascontiguousarray(yuv[y0:y1, x0:x1])
         classes = fit_colours(region, seed, (x0, y0)).classify(region)
     offset = np.array([x0, y0], float)
-    outlines = ring_outlines(classes, seed.face_px, offset)
+    outlines = ring_outlines(
+        classes, seed.face_px, offset, image=np.ascontiguousarray(img[y0:y1, x0:x1])
+    )
     try:
         g, rms, rings = fit_face_dropping_outermost(outlines, config.min_rings, config.max_ring_rms)
     except TargetNotFound as exc:

@@ -61,6 +61,7 @@ def ring_outlines(
     face_px: float,
     offset: Array,
     max_points: int = 120,
+    image: NDArray[np.uint8] | None = None,
 ) -> list[tuple[float, Array]]:
     """Edge points of the discs of colours ≤ k (k = 1..5) with their radii in face radii.
 
@@ -88,9 +89,39 @@ def ring_outlines(
             inside |= _class_at(classes, pts - step * normal) == k
             beyond = _class_at(classes, pts + step * normal)
             outside |= beyond == k + 1 if k < 5 else (beyond == 0) | (beyond > 5)
-        pts = pts[inside & outside] + 0.5 * normal[inside & outside]
+        pts, normal = pts[inside & outside], normal[inside & outside]
+        pts = pts + 0.5 * normal if image is None else refine_edges(image, pts, normal, probe)
         if len(pts) >= 12:
             out.append((0.2 * k, pts[:: max(1, len(pts) // max_points)] + offset))
+    return out
+
+
+def refine_edges(image: NDArray[np.uint8], pts: Array, normal: Array, reach: float) -> Array:
+    """Move each outline point along its normal onto the colour edge, to a fraction of a pixel.
+
+    The colour profile x(t) along the normal (bilinear, t ∈ [−reach, reach]) runs from A (its
+    inner end) to B (its outer end); the edge is where the projection (x − A)·(B − A)/‖B − A‖²
+    first reaches ½, interpolated linearly [ours]. Points whose ends differ by less than 20 grey
+    levels keep the contour's position plus half a pixel.
+    """
+    steps = np.arange(-np.ceil(reach), np.ceil(reach) + 1)
+    pos = pts[:, None, :] + steps[None, :, None] * normal[:, None, :]
+    prof = cv2.remap(
+        image, pos[..., 0].astype(np.float32), pos[..., 1].astype(np.float32), cv2.INTER_LINEAR
+    ).astype(float)  # (n, T, 3)
+    a, b = prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1)
+    d = b - a
+    norm2 = np.sum(d * d, axis=1)
+    frac = np.einsum("ntc,nc->nt", prof - a[:, None], d) / np.maximum(norm2, 1e-9)[:, None]
+    above = frac >= 0.5
+    first = np.argmax(above, axis=1)
+    ok = (norm2 > 400) & above.any(axis=1) & (first > 0)
+    i = np.clip(first, 1, len(steps) - 1)
+    rows = np.arange(len(pts))
+    f0, f1 = frac[rows, i - 1], frac[rows, i]
+    t = steps[i - 1] + (0.5 - f0) / np.maximum(f1 - f0, 1e-9)
+    out = pts + 0.5 * normal
+    out[ok] = pts[ok] + t[ok, None] * normal[ok]
     return out
 
 
