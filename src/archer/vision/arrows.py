@@ -134,3 +134,151 @@ def changed(
     b = cv2.GaussianBlur(warped, (5, 5), 0).astype(np.int16)
     diff = (np.abs(a - b).max(axis=2) > threshold).astype(np.uint8)
     return np.asarray(cv2.dilate(diff, np.ones((5, 5), np.uint8)), bool)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """Where a shaft enters the face.
+
+    Attributes:
+        point: the entry point on the plane, metres.
+        pixel: the entry point in the photo.
+        other_end: the shaft's far end (nock side) in the photo.
+        width_px: the shaft's width, pixels.
+        reason: how the entry end was told from the nock end.
+    """
+
+    point: Array
+    pixel: Array
+    other_end: Array
+    width_px: float
+    reason: str
+
+
+def anomalies(
+    classes: NDArray[np.uint8], radius: Array, band: Array, face_radius: float
+) -> NDArray[np.uint8]:
+    """Pixels of the face whose class is not the ring colour their plane radius predicts.
+
+    ``radius`` is each pixel's distance from the centre on the plane and ``band`` marks the
+    pixels near a ring boundary (left out: the colours mix there). An arrow's shaft, vanes and
+    nock are anomalies; a shaft of a ring's own colour is invisible on that ring.
+    """
+    predicted = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
+    on_face = radius < 0.985 * face_radius
+    return ((classes != predicted) & on_face & np.logical_not(band)).astype(np.uint8)
+
+
+def _ends(
+    mask: NDArray[np.uint8], line: Array, half: float, gap: float
+) -> tuple[float, float, Array, Array]:
+    """The longest run of ``mask`` along ``line`` (x0, y0, x1, y1) within ±``half`` pixels:
+    its two ends (parameters in pixels along the unit direction), the direction and origin."""
+    p0, p1 = line[:2], line[2:]
+    u = (p1 - p0) / max(float(np.linalg.norm(p1 - p0)), 1e-9)
+    n = np.array([-u[1], u[0]])
+    v, x = np.nonzero(mask)
+    pts = np.c_[x, v].astype(float) - p0
+    t, d = pts @ u, pts @ n
+    t = t[np.abs(d) <= half]
+    if len(t) < 3:
+        return 0.0, 0.0, u, p0
+    bins = np.unique(np.floor(t).astype(int))
+    breaks = np.flatnonzero(np.diff(bins) > gap)
+    starts, stops = np.r_[0, breaks + 1], np.r_[breaks, len(bins) - 1]
+    k = int(np.argmax(bins[stops] - bins[starts]))
+    return float(bins[starts[k]]), float(bins[stops[k]] + 1), u, p0
+
+
+def find_shaft_entry(
+    anomaly: NDArray[np.uint8],
+    tips: NDArray[np.bool_],
+    offset: Array,
+    g_m: Array,
+    face_px: float,
+    face_radius: float,
+    image_size: tuple[int, int],
+) -> Entry:
+    """The entry point of the one shaft on the face (module docstring).
+
+    The shaft is the strongest straight line of ``anomaly`` pixels (a probabilistic Hough
+    transform); its ends are the longest run of anomalies along it. The entry end is told from
+    the nock end by, in order: an end off the face or at the photo's edge cannot enter it; the
+    coloured nock (``tips``: the tip-coloured pixels) lies at the nock end; the vanes make the
+    nock end wider [ours].
+
+    Raises:
+        ArrowNotFound: no shaft, or its entry end cannot be told (the photo is refused).
+        MultipleArrows: two shafts of similar strength.
+    """
+    from archer.vision.errors import ArrowNotFound, MultipleArrows
+
+    length = max(int(0.12 * face_px), 10)
+    lines = cv2.HoughLinesP(
+        anomaly * 255,
+        1,
+        np.pi / 360,
+        threshold=length,
+        minLineLength=length,
+        maxLineGap=max(3, int(0.03 * face_px)),
+    )
+    if lines is None:
+        raise ArrowNotFound("no arrow on the face: no coloured tip and no shaft")
+    seg = np.asarray(lines, float).reshape(-1, 4)
+    a, b = to_plane(g_m, seg[:, :2] + offset), to_plane(g_m, seg[:, 2:] + offset)
+    m = to_plane(g_m, (seg[:, :2] + seg[:, 2:]) / 2 + offset)
+    ra, rb, rm = np.hypot(*a.T), np.hypot(*b.T), np.hypot(*m.T)
+    chord = np.maximum(np.abs(ra - rm), np.abs(rb - rm)) < 0.01 * face_radius  # a ring's arc
+    seg = seg[~chord]
+    if not len(seg):
+        raise ArrowNotFound("no arrow on the face: no coloured tip and no shaft")
+    seg = seg[np.argsort(-np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]))]
+    best = seg[0]
+    u = (best[2:] - best[:2]) / np.linalg.norm(best[2:] - best[:2])
+    n = np.array([-u[1], u[0]])
+    for other in seg[1:]:
+        w = (other[2:] - other[:2]) / max(np.linalg.norm(other[2:] - other[:2]), 1e-9)
+        apart = max(abs((other[:2] - best[:2]) @ n), abs((other[2:] - best[:2]) @ n))
+        if np.hypot(*(other[2:] - other[:2])) < 0.6 * np.hypot(*(best[2:] - best[:2])):
+            break
+        if abs(w @ u) < np.cos(np.radians(5)) or apart > 0.05 * face_px:
+            raise MultipleArrows("two shafts on the face and no previous photo to tell the new one")
+    half = max(3.0, 0.02 * face_px)
+    t0, t1, u, p0 = _ends(anomaly, best, half, max(4.0, 0.04 * face_px))
+    if t1 - t0 < length:
+        raise ArrowNotFound("no arrow on the face: the shaft's line is too short to follow")
+    ends = [p0 + t0 * u, p0 + t1 * u]
+    vane = max(3 * half, 0.06 * face_px)
+    width = []
+    span = t1 - t0
+    for lo, hi in ((t0, t0 + 0.3 * span), (t1 - 0.3 * span, t1)):
+        v, x = np.nonzero(anomaly)
+        pts = np.c_[x, v].astype(float) - p0
+        t, d = pts @ u, np.abs(pts @ np.array([-u[1], u[0]]))
+        sel = (t >= lo) & (t <= hi) & (d <= vane)
+        width.append(sel.sum() / max(hi - lo, 1.0))
+    full = [e + offset for e in ends]
+    plane = to_plane(g_m, np.array(full))
+    on_face = np.hypot(*plane.T) < face_radius
+    w_img, h_img = image_size
+    at_edge = [min(p[0], p[1], w_img - 1 - p[0], h_img - 1 - p[1]) < 3 for p in full]
+    can_enter = on_face & ~np.array(at_edge)
+    reason = ""
+    entry = -1
+    if can_enter.sum() == 1:
+        entry, reason = int(np.argmax(can_enter)), "the other end is off the face"
+    elif can_enter.sum() == 2:
+        ty, tx = np.nonzero(tips)
+        if len(tx):
+            nock = np.c_[tx, ty].astype(float).mean(axis=0)
+            dist = [np.hypot(*(nock - e)) for e in ends]
+            if min(dist) < 0.1 * face_px and max(dist) > 3 * min(dist):
+                entry, reason = int(np.argmax(dist)), "the coloured nock is at the other end"
+        if entry < 0 and max(width) > 1.6 * max(min(width), 1e-9):
+            entry, reason = int(np.argmin(width)), "the vanes are at the other end"
+    if entry < 0:
+        raise ArrowNotFound(
+            "no arrow tip on the face, and the shaft's entry point cannot be told from its nock "
+            "end (hidden, or the shaft points at the camera)"
+        )
+    return Entry(plane[entry], full[entry], full[1 - entry], 2 * half, reason)

@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from archer._validation import Array, finite_array, positive
-from archer.vision.adapt import Seed, fit_colours, seed_face
-from archer.vision.arrows import Blob, changed, find_blobs
+from archer.vision.adapt import PhotoColours, Seed, fit_colours, seed_face
+from archer.vision.arrows import Blob, Entry, anomalies, changed, find_blobs, find_shaft_entry
 from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
@@ -51,6 +51,7 @@ from archer.vision.face import (
     to_plane,
 )
 from archer.vision.orientation import Orientation, from_edges, from_marker
+from archer.vision.render import TIP
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
 SEED_SIZE = 400  # the seed works on images at most this wide [ours]
@@ -210,8 +211,9 @@ def check_image(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
 # ---------------------------------------------------------------------------------- together
 @dataclass(frozen=True, eq=False)
 class Face:
-    """A found face: the image → plane map in face radii (level or declared orientation),
-    the fit's RMS and rings, the region worked on and its class map."""
+    """A found face: the image → plane map in face radii (not yet oriented), the fit's RMS and
+    rings, the region worked on (x0, y0, x1, y1) with its YUV pixels and class map, and the
+    photo's own colours (``None`` with a calibrated model)."""
 
     g: Array
     rms: float
@@ -219,6 +221,8 @@ class Face:
     box: tuple[int, int, int, int]
     classes: NDArray[np.uint8]
     face_px: float
+    yuv: NDArray[np.uint8]
+    colours: PhotoColours | None
 
 
 def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: DetectorConfig) -> Face:
@@ -241,11 +245,13 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
     )
     x0, y0 = max(int(seed.centre[0] - reach), 0), max(int(seed.centre[1] - reach), 0)
     x1, y1 = min(int(seed.centre[0] + reach) + 1, w), min(int(seed.centre[1] + reach) + 1, h)
+    region = np.ascontiguousarray(yuv[y0:y1, x0:x1])
+    colours = None
     if model is not None:
         classes = model.classify(np.ascontiguousarray(img[y0:y1, x0:x1]))
     else:
-        region = np.ascontiguousarray(yuv[y0:y1, x0:x1])
-        classes = fit_colours(region, seed, (x0, y0)).classify(region)
+        colours = fit_colours(region, seed, (x0, y0))
+        classes = colours.classify(region)
     offset = np.array([x0, y0], float)
     outlines = ring_outlines(
         classes, seed.face_px, offset, image=np.ascontiguousarray(img[y0:y1, x0:x1])
@@ -260,7 +266,7 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
                 f"on a face of radius {seed.face_px:.0f} pixels ({exc})"
             ) from exc
         raise
-    return Face(g, rms, rings, (x0, y0, x1, y1), classes, seed.face_px)
+    return Face(g, rms, rings, (x0, y0, x1, y1), classes, seed.face_px, region, colours)
 
 
 def _blur_px(gray: NDArray[np.uint8]) -> float:
@@ -362,7 +368,9 @@ def detect(
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
     if not tips:
-        _no_tip(blobs, search)
+        if face.colours is None:
+            _no_tip(blobs, search)
+        return _from_shaft(img, face, g_m, orientation, config, new)
     tip = tips[0]
     radius = float(np.hypot(*tip.centre))
     if radius > config.accept_radius:
@@ -392,6 +400,94 @@ def detect(
     )
 
 
+def _from_shaft(
+    img: NDArray[np.uint8],
+    face: Face,
+    g_m: Array,
+    orientation: Orientation,
+    config: DetectorConfig,
+    new: NDArray[np.bool_] | None,
+) -> Detection:
+    """The hit where the shaft enters the face (an arrow without a coloured tip)."""
+    assert face.colours is not None
+    x0, y0, x1, y1 = face.box
+    vv, uu = np.mgrid[y0:y1, x0:x1]
+    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
+    radius = np.hypot(*plane.T).reshape(uu.shape)
+    r = config.face_radius
+    pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
+    line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
+    band = np.abs(radius - line) < 2.5 * pixel
+    anomaly = anomalies(face.classes, radius, band, r)
+    if new is not None:
+        anomaly &= new.astype(np.uint8)
+    tips = face.classes == TIP
+    entry = find_shaft_entry(
+        anomaly, tips, np.array([x0, y0], float), g_m, face.face_px, r, (img.shape[1], img.shape[0])
+    )
+    _check_entry_visible(face, entry, g_m, config)
+    hit = entry.point
+    radius_hit = float(np.hypot(*hit))
+    if radius_hit > config.accept_radius:
+        raise ArrowOffFace(radius_hit, config.accept_radius)
+    here = _metres_per_pixel(g_m, entry.pixel)
+    rings = RING_SHARE * face.rms * r * (1 + radius_hit / r)
+    shaft = here * (1.0 + entry.width_px / 2)
+    roll = radius_hit * np.radians(orientation.sigma_deg)
+    sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2))
+    notes = [f"no coloured tip: the hit is where the shaft enters the face ({entry.reason})"]
+    if not orientation.measured:
+        notes.append(_level_note(orientation, roll))
+    confidence = confidence_score(sigma)
+    return Detection(
+        hit=hit,
+        confidence=confidence,
+        reliable=confidence >= config.low_confidence,
+        centre_px=to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))),
+        tip_px=entry.pixel,
+        image_to_plane=g_m / np.linalg.norm(g_m),
+        rings=face.rings,
+        ring_rms=face.rms * r,
+        tip_area_ratio=0.0,
+        orientation=orientation.source,
+        predicted_error=sigma,
+        notes=tuple(notes),
+    )
+
+
+SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]
+
+
+def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> None:
+    """Refuse when the shaft ends on a ring of its own colour: its entry is hidden there."""
+    assert face.colours is not None
+    x0, y0 = face.box[:2]
+    direction = np.asarray(entry.pixel - entry.other_end, float)
+    direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
+    beyond = entry.pixel + (2 + entry.width_px) * direction
+    where = to_plane(g_m, beyond[None])[0]
+    ring = int(np.clip(np.ceil(np.hypot(*where) / (0.2 * config.face_radius)), 1, 5))
+    steps = np.linspace(0.0, 1.0, 12)[1:-1]
+    along = entry.pixel[None] + steps[:, None] * (entry.other_end - entry.pixel)[None]
+    u = np.clip(np.rint(along[:, 0] - x0).astype(int), 0, face.yuv.shape[1] - 1)
+    v = np.clip(np.rint(along[:, 1] - y0).astype(int), 0, face.yuv.shape[0] - 1)
+    shaft = np.median(face.yuv[v, u].astype(float), axis=0)
+    i = np.flatnonzero(face.colours.classes == ring)
+    if len(i) and face.colours.mahalanobis2(shaft[None])[0, i[0]] < 25:
+        raise ArrowNotFound(
+            "no arrow tip on the face, and the shaft's entry point is hidden: the shaft has the "
+            f"colour of ring colour {ring}, where it ends"
+        )
+
+
+def _level_note(orientation: Orientation, roll: float) -> str:
+    return (
+        f"orientation not measured (no ArUco marker, no straight boss or paper edges, no "
+        f"declared roll): a level camera is assumed, ±{orientation.sigma_deg:.1f}° adds "
+        f"{1000 * roll:.1f} mm"
+    )
+
+
 def _no_tip(blobs: list[Blob], search: float) -> None:
     where = f"no arrow tip on the face (searched within {search:.3f} m of the centre)"
     if blobs:
@@ -412,6 +508,7 @@ def _metres_per_pixel(g_m: Array, px: Array) -> float:
     return float(np.sqrt(abs(a * e - b * c)) / d)
 
 
+RING_SHARE = 0.4  # c: the fit's error over its points' RMS, hundreds of points [calibrated]
 ASSUMED_ROLL_SIGMA_DEG = 1.75  # a hand-held camera's roll, ±3° uniform: σ = 3/√3 [ours]
 HALF_CONFIDENCE_ERROR = 0.0075  # predicted error at confidence 0.5, metres [calibrated, docs]
 
@@ -421,21 +518,17 @@ def predicted_error(
 ) -> tuple[float, tuple[str, ...]]:
     """The hit's predicted error (metres, one σ) and notes on what made it large [ours].
 
-    σ² = σ_rings² + σ_tip² + σ_roll² with σ_rings = ring_rms · (1 + |hit|/R) (the centre and the
+    σ² = σ_rings² + σ_tip² + σ_roll² with σ_rings = c · ring_rms · (1 + |hit|/R) (the centre and the
     scale of the fit), σ_tip = pixel + (tip radius) · |1 − ratio| / 2 (a part of the tip hidden or
     merged with a neighbour moves its centre), σ_roll = |hit| · σ_orientation (radians).
     """
     radius = float(np.hypot(*tip.centre))
-    rings = ring_rms * (1 + radius / config.face_radius)
+    rings = RING_SHARE * ring_rms * (1 + radius / config.face_radius)
     tip_sigma = pixel + 0.5 * config.tip_diameter / 2 * abs(1 - tip.area_ratio)
     roll = radius * np.radians(orientation.sigma_deg)
     notes = []
     if not orientation.measured:
-        notes.append(
-            f"orientation not measured (no ArUco marker, no straight boss or paper edges, no "
-            f"declared roll): a level camera is assumed, ±{orientation.sigma_deg:.1f}° adds "
-            f"{1000 * roll:.1f} mm"
-        )
+        notes.append(_level_note(orientation, roll))
     if tip_sigma > 0.003:
         notes.append(f"the tip's blob is {tip.area_ratio:.2f}× the tip's area")
     return float(np.sqrt(rings**2 + tip_sigma**2 + roll**2)), tuple(notes)
