@@ -55,6 +55,7 @@ from archer.vision.render import TIP
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
 SEED_SIZE = 400  # the seed works on images at most this wide [ours]
+MAX_BLUR = 0.25  # largest edge spread, as a fraction of a ring's width [ours]
 
 
 @dataclass(frozen=True)
@@ -234,7 +235,17 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
     h, w = img.shape[:2]
     yuv = np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2YUV), np.uint8)
     k = max(1, int(np.ceil(max(w, h) / SEED_SIZE)))
-    small = seed_face(np.ascontiguousarray(yuv[::k, ::k]))
+    try:
+        small = seed_face(np.ascontiguousarray(yuv[::k, ::k]))
+    except TargetNotFound as exc:
+        grey = np.asarray(cv2.cvtColor(img[::k, ::k], cv2.COLOR_BGR2GRAY), np.uint8)
+        blur = _blur_px(grey) * k
+        if blur > 0.01 * max(w, h) + 2:
+            raise TargetNotFound(
+                f"no archery face found, and the photo is too blurred for the rings: edges "
+                f"spread over {blur:.1f} pixels"
+            ) from exc
+        raise
     seed = Seed(
         ((small.centre[0] + 0.5) * k - 0.5, (small.centre[1] + 0.5) * k - 0.5),
         (small.axes[0] * k, small.axes[1] * k),
@@ -266,6 +277,12 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
                 f"on a face of radius {seed.face_px:.0f} pixels ({exc})"
             ) from exc
         raise
+    blur = _blur_px(np.asarray(cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY), np.uint8))
+    if blur > MAX_BLUR * 0.2 * seed.face_px:
+        raise TargetNotFound(
+            f"the photo is too blurred for the rings: edges spread over {blur:.1f} pixels, more "
+            f"than {MAX_BLUR:.0%} of a ring's width ({0.2 * seed.face_px:.0f} pixels)"
+        )
     return Face(g, rms, rings, (x0, y0, x1, y1), classes, seed.face_px, region, colours)
 
 

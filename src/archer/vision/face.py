@@ -104,6 +104,8 @@ def refine_edges(image: NDArray[np.uint8], pts: Array, normal: Array, reach: flo
     first reaches ½, interpolated linearly [ours]. Points whose ends differ by less than 20 grey
     levels keep the contour's position plus half a pixel.
     """
+    if not len(pts):
+        return pts
     steps = np.arange(-np.ceil(reach), np.ceil(reach) + 1)
     pos = pts[:, None, :] + steps[None, :, None] * normal[:, None, :]
     prof = cv2.remap(

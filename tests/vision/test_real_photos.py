@@ -1,0 +1,165 @@
+"""The detector on photos it did not make: printer colours, roll, clutter, a second arrow, nocks.
+
+Small images (320×240) rendered with one nuisance at a time, so that each safeguard is tested
+alone: every test fails when its safeguard is removed (the comments say which).
+"""
+
+import cv2
+import numpy as np
+import pytest
+
+from archer.vision import ArrowNotFound, MultipleArrows, TargetNotFound, detect
+from archer.vision.detect import DetectorConfig
+from archer.vision.render import Arrow, Camera, Conditions, Scene, render
+from archer.vision.scenes import make_set
+
+SMALL = {"width": 320, "height": 240}
+SQUARE_ON = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=560.0, **SMALL)
+
+
+def _scene(**kw):
+    return Scene(distance=10.0, face_diameter=0.6, **kw)
+
+
+def _error(found, hit):
+    return float(np.linalg.norm(found.hit - np.asarray(hit)))
+
+
+def test_a_printer_and_white_balance_the_shipped_colours_never_saw():
+    """Adapted colours: the face supplies its own training pixels."""
+    face = ((235, 190, 40), (200, 45, 60), (30, 120, 200), (50, 50, 55), (235, 235, 225))
+    shot = render(
+        [0.1, -0.05],
+        scene=_scene(face_rgb=face, tip_diameter=0.03, paper_size=0.66),
+        camera=SQUARE_ON,
+        conditions=Conditions(white_balance=(1.2, 1.0, 0.8), gain=0.8),
+        seed=1,
+    )
+    found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+    assert _error(found, [0.1, -0.05]) < 0.005 and found.reliable
+
+
+def test_green_clutter_off_the_face_is_not_an_arrow():
+    """Tips are searched on the face only: green pins and grass around it are ignored."""
+    scene = _scene(
+        paper_size=0.66,
+        pins=((0.3, 0.3), (-0.3, 0.3), (0.3, -0.3), (-0.3, -0.3)),
+        pin_rgb=(40, 230, 60),
+        grass_level=-0.45,
+    )
+    shot = render([0.05, 0.12], scene=scene, camera=SQUARE_ON, seed=2)
+    found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+    assert _error(found, [0.05, 0.12]) < 0.005
+
+
+def test_a_second_arrow_is_refused_without_the_previous_photo_and_told_apart_with_it():
+    scene = _scene(paper_size=0.66)
+    hits = np.array([[-0.12, 0.08], [0.1, -0.1]])  # the older one first
+    shot = render(hits, scene=scene, camera=SQUARE_ON, seed=3, texture_seed=9)
+    before = render(hits[:1], scene=scene, camera=SQUARE_ON, seed=4, texture_seed=9)
+    config = DetectorConfig(face_diameter=0.6)
+    with pytest.raises(MultipleArrows):
+        detect(shot.image, config=config)
+    found = detect(shot.image, config=config, previous=before.image)
+    assert _error(found, hits[1]) < 0.005
+
+
+@pytest.mark.parametrize("with_paper", [True, False])
+def test_camera_roll_is_measured_or_lowers_the_confidence(with_paper):
+    """8° of roll: measured from the paper's edges; without them the hit comes back rotated,
+    and the confidence says so (the assumed-level σ)."""
+    camera = Camera(
+        position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=520, roll_deg=8.0, **SMALL
+    )
+    scene = _scene(paper_size=0.7 if with_paper else 0.0, boss_size=3.0)
+    hit = [0.2, 0.1]
+    shot = render(hit, scene=scene, camera=camera, seed=5)
+    found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+    if with_paper:
+        assert found.orientation == "boss or paper edges" and _error(found, hit) < 0.006
+    else:
+        assert found.orientation == "assumed level" and _error(found, hit) > 0.02
+        assert not found.reliable and any("level camera" in n for n in found.notes)
+    declared = detect(shot.image, config=DetectorConfig(face_diameter=0.6, roll_deg=8.0))
+    assert declared.orientation == "declared" and _error(declared, hit) < 0.006
+
+
+def test_an_aruco_marker_on_the_boss_gives_the_orientation():
+    camera = Camera(
+        position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=480, roll_deg=-6.0, **SMALL
+    )
+    scene = _scene(boss_size=3.0, marker=(7, 0.42, -0.3, 0.14))
+    shot = render([-0.15, 0.15], scene=scene, camera=camera, seed=6)
+    found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+    assert found.orientation == "ArUco marker" and _error(found, [-0.15, 0.15]) < 0.006
+
+
+def test_lines_on_the_colour_boundaries_and_white_paper_around_the_white_ring():
+    scene = _scene(boundary_line_width=0.003, paper_size=0.64, paper_rgb=(246, 246, 242))
+    shot = render([0.0, 0.2], scene=scene, camera=SQUARE_ON, seed=7)
+    found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+    assert _error(found, [0.0, 0.2]) < 0.005
+
+
+def test_a_coloured_nock_is_never_reported_as_the_hit():
+    """Only the nock is coloured: a tip-coloured blob off the plane is no tip (area, shape)."""
+    arrow = Arrow(style="nock", length=0.6)
+    scene = _scene(paper_size=0.66, arrow=arrow)
+    for k, direction in enumerate([(1.0, 0.3, -0.2), (1.0, -0.25, 0.25), (1.0, 0.1, 0.4)]):
+        shot = render(
+            [0.05, -0.05], scene=scene, camera=SQUARE_ON, arrow_directions=direction, seed=k
+        )
+        try:
+            found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+        except ArrowNotFound:
+            continue
+        assert not found.reliable or _error(found, [0.05, -0.05]) < 0.02
+
+
+def test_too_small_for_the_tip_and_too_blurred_for_the_rings_say_which():
+    far = Camera(position=(6.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=270, **SMALL)
+    shot = render(
+        [0.05, 0.0], scene=_scene(), camera=far, conditions=Conditions(noise_std=1), seed=8
+    )
+    with pytest.raises(ArrowNotFound, match="too small for the tip"):
+        detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+    blurred = render(
+        [0.05, 0.0], scene=_scene(), camera=SQUARE_ON, conditions=Conditions(blur_sigma=9.0), seed=9
+    )
+    with pytest.raises(TargetNotFound, match="too blurred"):
+        detect(blurred.image, config=DetectorConfig(face_diameter=0.6))
+
+
+def test_the_named_sets_are_seeded():
+    a = make_set("hard", 2, seed=3, size=(160, 120))
+    b = make_set("hard", 2, seed=3, size=(160, 120))
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x.image, y.image) and np.array_equal(x.hit, y.hit)
+    assert not np.array_equal(a[0].image, make_set("hard", 1, seed=4, size=(160, 120))[0].image)
+    with pytest.raises(ValueError, match="unknown set"):
+        make_set("easy", 1)
+
+
+def test_the_bayer_mosaic_keeps_colours_and_the_lens_model_inverts():
+    red = render(
+        None,
+        scene=Scene(distance=10.0, face_diameter=0.01, boss_size=0.01, wall_rgb=(200, 30, 20)),
+        camera=SQUARE_ON,
+        conditions=Conditions(bayer=True, noise_std=0, blur_sigma=0, jpeg_quality=None),
+        seed=0,
+    )
+    b, _, r = np.median(red.image.reshape(-1, 3), axis=0)
+    assert r > 150 and b < 60  # RGGB demosaiced as RGGB: red stays red
+    cam = Camera(k1=0.08)
+    pts = np.array([[10.0, 20.0], [600.0, 400.0], [320.0, 240.0]])
+    np.testing.assert_allclose(cam.undistort(cam.distort(pts)), pts, atol=1e-6)
+
+
+def test_the_marker_is_drawn_so_that_opencv_reads_it():
+    scene = _scene(marker=(11, 0.0, 0.0, 0.4))
+    shot = render(None, scene=scene, camera=SQUARE_ON, seed=0)
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    _, ids, _ = cv2.aruco.ArucoDetector(dictionary).detectMarkers(
+        cv2.cvtColor(shot.image, cv2.COLOR_BGR2GRAY)
+    )
+    assert ids is not None and ids.ravel().tolist() == [11]
