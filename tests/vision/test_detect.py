@@ -96,7 +96,7 @@ def test_no_arrow_several_arrows_and_an_arrow_off_the_face():
     with pytest.raises(MultipleArrows, match="2 arrow tips"):
         detect(render([[0.1, 0.0], [-0.1, 0.05]], seed=0).image)
     off = render([0.4, 0.0], seed=0).image
-    with pytest.raises(ArrowNotFound, match=r"within 0\.265 m"):  # tips are searched on the face
+    with pytest.raises(ArrowNotFound, match="no arrow on the face"):  # tips are searched on the face
         detect(off)
     with pytest.raises(ArrowOffFace) as info:  # a tip across the accepted radius
         detect(render([0.258, 0.0], seed=0).image)

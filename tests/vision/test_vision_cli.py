@@ -65,7 +65,7 @@ def test_detect_prints_the_hit_with_the_shipped_model(tmp_path, capsys):
         ("grey", "blank"),
         ("black", "all black"),
         ("wall", "no archery face"),
-        ("noarrow", "no arrow tip"),
+        ("noarrow", "no arrow on the face"),
     ],
 )
 def test_bad_inputs_give_one_line_and_exit_code_1(tmp_path, capsys, content, message):
