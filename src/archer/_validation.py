@@ -92,3 +92,15 @@ def lookup(table: Mapping[str, T], name: Any, what: str) -> T:
 def brief(arr: Any) -> str:
     """A short text of an array for error messages: at most 8 entries, 4 digits."""
     return np.array2string(np.asarray(arr), precision=4, threshold=8)
+
+
+def short(value: Any, limit: int = 8) -> str:
+    """``repr(value)`` for a message: a long list, tuple or array shows at most ``limit``
+    entries (:func:`brief`), and any text at most 200 characters."""
+    if isinstance(value, list | tuple | np.ndarray) and len(value) > limit:
+        try:
+            return brief(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            return repr(list(value[:limit]))[:-1] + f", … ({len(value)} entries)]"
+    text = repr(value)
+    return text if len(text) <= 200 else text[:200] + "…"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sqlite3
 import sys
 import time
@@ -26,9 +27,13 @@ def shoot(theta: object) -> list[float]:
     return ArcheryTask().evaluate(theta).feedback.tolist()  # type: ignore[arg-type]
 
 
-def run(path: Path, trials: int, seed: int = 7, pause: float = 0.0) -> Session:
+def run(
+    path: Path, trials: int, seed: int = 7, pause: float = 0.0, learner: str = "archer"
+) -> Session:
     """Open (or create) the session at ``path`` and record until ``trials`` are recorded."""
-    session = Session.open(path) if path.exists() else Session.create(path, seed=seed)
+    session = (
+        Session.open(path) if path.exists() else Session.create(path, learner=learner, seed=seed)
+    )
     print("START", flush=True)
     while len(session.trials) < trials:
         theta = session.next_theta()
@@ -40,7 +45,9 @@ def run(path: Path, trials: int, seed: int = 7, pause: float = 0.0) -> Session:
 
 if __name__ == "__main__":  # child process: python journal_helpers.py PATH TRIALS PAUSE [hold]
     journal, total, pause = Path(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
-    run(journal, total, pause=pause).close()
+    run(
+        journal, total, pause=pause, learner=os.environ.get("ARCHER_TEST_LEARNER", "archer")
+    ).close()
     if len(sys.argv) > 4:  # stop between a record and the next θ, until killed
         print("READY", flush=True)
         time.sleep(60)

@@ -21,14 +21,16 @@ from journal_helpers import dump, run, shoot
 
 from archer import Session
 from archer.learners import Learner
-from archer.results.journal import JournalConflict, JournalError, session_path
+from archer.results.journal import JournalError, session_path
 
 HELPER = Path(__file__).with_name("journal_helpers.py")
 SRC = Path(__file__).resolve().parents[2] / "src"
 
 
-def _child(path: Path, trials: int, pause: float, *extra: str) -> subprocess.Popen[str]:
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
+def _child(
+    path: Path, trials: int, pause: float, *extra: str, learner: str = "archer"
+) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": str(SRC), "ARCHER_TEST_LEARNER": learner}
     args = [sys.executable, str(HELPER), str(path), str(trials), str(pause), *extra]
     return subprocess.Popen(args, stdout=subprocess.PIPE, text=True, env=env)
 
@@ -72,29 +74,35 @@ def test_sigkill_between_record_and_next_loses_nothing(tmp_path):
     assert dump(killed) == dump(straight)
 
 
-def test_sigkill_at_random_moments_loses_nothing(tmp_path):
+@pytest.mark.parametrize("learner", ["archer", "cma_es", "dfols"])
+def test_sigkill_at_random_moments_loses_nothing(tmp_path, learner):
+    """ARCHER records in milliseconds and is killed at random; a peer's record replays its
+    history (tenths of a second), so it is killed at random moments after 1 to 3 records."""
     straight, killed = tmp_path / "a.archer.db", tmp_path / "b.archer.db"
-    total = 20
-    run(straight, total).close()
+    total, peer = (20, False) if learner == "archer" else (8, True)
+    run(straight, total, learner=learner).close()
     reference = dump(straight)
     rng = np.random.default_rng(0)
     kills, done = 0, []
     while len(done) < total:
-        child = _child(killed, total, 0.005)  # >= 5 ms a trial: <= 10 trials per run
+        child = _child(killed, total, 0.005, learner=learner)  # >= 5 ms a trial
         assert child.stdout is not None
         assert child.stdout.readline().strip() == "START"
+        for _ in range(int(rng.integers(1, 4)) if peer else 0):
+            if not child.stdout.readline():
+                break
         try:
-            child.wait(timeout=float(rng.uniform(0.0, 0.05)))
+            child.wait(timeout=float(rng.uniform(0.0, 0.3 if peer else 0.05)))
         except subprocess.TimeoutExpired:
             child.send_signal(signal.SIGKILL)
             kills += 1
         out, _ = child.communicate()
         reported = [
             int(line.split()[1]) for line in out.splitlines() if line.startswith("recorded")
-        ]
+        ]  # (with a peer, the lines read above were checked by the prefix test below)
         *done, (trial, theta, state, feedback) = dump(killed)
         assert feedback is None and done == reference[: len(done)]  # a prefix of the clean run
-        assert (trial, theta, state) == reference[len(done)][:3]
+        assert (trial, theta) == reference[len(done)][:2] and state is not None
         assert all(r <= trial - 1 for r in reported)  # every reported record is stored
         done = done[1:]  # without the config row
     assert kills >= 2
@@ -170,8 +178,10 @@ def test_undo_refuses_when_there_is_nothing_or_the_wrong_trial(tmp_path):
         with pytest.raises(ValueError, match="nothing to undo"):
             s.undo()
         s.record([0.1, 0.2])
-        with pytest.raises(JournalConflict, match="cannot undo trial 4"):
+        with pytest.raises(ValueError, match="trial 4 has not been proposed yet"):
             s.undo(trial=4)
+        with pytest.raises(ValueError, match="trials are numbered from 1, got trial 0"):
+            s.undo(trial=0)
         assert s.undo(trial=1).trial == 1
 
 
@@ -200,7 +210,7 @@ def test_bad_session_arguments_are_refused_and_leave_no_file(tmp_path):
         Session.create(path, learner="cmaes")
     with pytest.raises(ValueError, match="theta0 contains a non-finite value"):
         Session.create(path, theta0=[1.0, np.nan])
-    with pytest.raises(TypeError, match="unexpected keyword"):
+    with pytest.raises(TypeError, match="has no field 'n_bets'; valid fields: n_best"):
         Session.create(path, n_bets=3)
     with pytest.raises(FileNotFoundError, match="no session journal"):
         Session.open(path)
@@ -213,7 +223,7 @@ def test_bad_session_arguments_are_refused_and_leave_no_file(tmp_path):
 def test_a_newer_or_unknown_format_is_refused(tmp_path):
     path = tmp_path / "s.archer.db"
     run(path, 1).close()
-    for version, why in ((2, "newer archer"), (0, "unknown format")):
+    for version, why in ((3, "newer archer"), (0, "unknown format")):
         conn = sqlite3.connect(path)
         with conn:
             conn.execute("UPDATE archer_format SET version = ?", (version,))

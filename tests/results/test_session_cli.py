@@ -75,7 +75,7 @@ BAD_RECORDS = [
     (["--hit", "a", "0.1"], "--hit must be numbers, got 'a'"),
     (["--hit", "0.1,0.2", "0.3"], "--hit must be two numbers"),
     ([], "give the hit either as --hit X Y or as --image PATH"),
-    (["--hit", "0.1", "0.2", "--trial", "9"], "cannot record trial 9: the pending trial is 3"),
+    (["--hit", "0.1", "0.2", "--trial", "9"], "trial 9 has not been proposed yet"),
     (["--hit", "0.1", "0.2", "--trial", "2"], "trial 2 is already recorded (hit [0.05, -0.1])"),
 ]
 

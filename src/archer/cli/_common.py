@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import platform
 import tempfile
+from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -12,9 +13,25 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from typer.core import TyperCommand
 
 if TYPE_CHECKING:
     from archer.runs.sweep import SweepOutcome
+
+
+class OneLineErrors(TyperCommand):
+    """Report a usage error (missing value, extra argument) as one line, like any bad value.
+
+    The error class is matched by name: recent typer vendors its own copy of click.
+    """
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        try:
+            return super().parse_args(ctx, args)
+        except Exception as exc:
+            if not any(c.__name__ == "UsageError" for c in type(exc).__mro__):
+                raise
+            raise ValueError(f"{ctx.command_path}: {exc.format_message()}") from None  # type: ignore[attr-defined]
 
 
 def ensure_writable_dir(path: Path) -> None:
@@ -66,7 +83,9 @@ def run_study(
     from archer.runs.grid import parse_config
     from archer.runs.sweep import sweep
 
-    cfg = parse_config(config, source=f"study {config.get('name')!r}")
+    planning = nullcontext() if quiet else Console(stderr=True).status("planning the grid")
+    with planning:
+        cfg = parse_config(config, source=f"study {config.get('name')!r}")
     if backend is None:
         backend = "dask" if dask_scheduler is not None else "sequential" if jobs == 1 else "loky"
     with session_progress(f"{escape(cfg.name)}", disable=quiet) as bar:

@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from archer.cli._common import check_counts, ensure_writable_dir, machine, run_study
+from archer.cli._common import OneLineErrors, check_counts, ensure_writable_dir, machine, run_study
 
 QUICK_SESSIONS = 100
 LICENCE_NOTES = {
@@ -44,7 +44,7 @@ def print_rows(rows: Sequence[Mapping[str, Any]], title: str) -> None:
 def register(app: typer.Typer) -> None:
     """Add ``benchmark`` and ``n-sweep`` to ``app``."""
 
-    @app.command()
+    @app.command(cls=OneLineErrors)
     def benchmark(
         sessions: int = typer.Option(1000, help="Sessions per task × learner."),
         quick: bool = typer.Option(False, "--quick", help=f"{QUICK_SESSIONS} sessions."),
@@ -94,7 +94,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"{name}: {LICENCE_NOTES[name]}")
         typer.echo(f"wrote {folder}/: benchmark.sqlite " + " ".join(p.name for p in paths))
 
-    @app.command("n-sweep")
+    @app.command("n-sweep", cls=OneLineErrors)
     def n_sweep(
         sessions: int = typer.Option(300, help="Sessions per N × noise × drag cell."),
         out: Path = typer.Option(Path("archer-nsweep"), "--out", help="Output folder."),

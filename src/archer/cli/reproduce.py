@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from archer.cli._common import check_counts, ensure_writable_dir, run_study
+from archer.cli._common import OneLineErrors, check_counts, ensure_writable_dir, run_study
 
 
 def summary_table(summary: dict[str, Any]) -> Table:
@@ -58,7 +58,7 @@ def _fmt(value: float | None) -> str:
 def register(app: typer.Typer) -> None:
     """Add the ``reproduce`` command to ``app``."""
 
-    @app.command()
+    @app.command(cls=OneLineErrors)
     def reproduce(
         out: Path = typer.Option(Path("archer-results"), "--out", help="Output folder."),
         sessions: int = typer.Option(40, help="Sessions per learner (paper: 40)."),

@@ -15,25 +15,10 @@ import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
-from typer.core import TyperCommand
 
+from archer._validation import short
+from archer.cli._common import OneLineErrors
 from archer.results.journal import Session, session_path
-
-
-class _OneLineErrors(TyperCommand):
-    """Report a usage error (missing value, extra argument) as one line, like any bad value.
-
-    The error class is matched by name: recent typer vendors its own copy of click.
-    """
-
-    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
-        try:
-            return super().parse_args(ctx, args)
-        except Exception as exc:
-            if not any(c.__name__ == "UsageError" for c in type(exc).__mro__):
-                raise
-            raise ValueError(f"{ctx.command_path}: {exc.format_message()}") from None  # type: ignore[attr-defined]
-
 
 session_app = typer.Typer(
     name="session",
@@ -68,10 +53,10 @@ def _numbers(text: str, option: str) -> list[float]:
         try:
             values.append(float(part))
         except ValueError:
-            raise ValueError(f"{option} must be numbers, got {part!r} in {text!r}") from None
+            raise ValueError(f"{option} must be numbers, got {part!r} in {short(text)}") from None
     bad = [v for v in values if not math.isfinite(v)]
     if bad:
-        raise ValueError(f"{option} must be finite numbers, got {bad[0]} in {text!r}")
+        raise ValueError(f"{option} must be finite numbers, got {bad[0]} in {short(text)}")
     if not values:
         raise ValueError(f"{option} must have at least one number, got {text!r}")
     return values
@@ -94,7 +79,7 @@ def _show_next(session: Session, theta: Any) -> None:
     typer.echo(f"trial {session.pending_trial}: theta = {_fmt(theta)}")
 
 
-@_command(cls=_OneLineErrors)
+@_command(cls=OneLineErrors)
 def start(
     name: str = typer.Argument(
         ..., metavar="NAME", help="Session name (or path); the journal is NAME.archer.db."
@@ -117,7 +102,7 @@ def start(
     start_theta = None if theta0 is None else _numbers(theta0, "--theta0")
     if start_theta is not None and len(start_theta) != dim:
         raise ValueError(
-            f"--theta0 must have {dim} numbers (--dim), got {len(start_theta)}: {theta0!r}"
+            f"--theta0 must have {dim} numbers (--dim), got {len(start_theta)}: {short(theta0)}"
         )
     goal = None if target is None else _numbers(target, "--target")
     if goal is not None and len(goal) != 2:
@@ -133,7 +118,7 @@ def start(
         _show_next(s, s.next_theta())
 
 
-@_command("next", cls=_OneLineErrors)
+@_command("next", cls=OneLineErrors)
 def next_theta(
     name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
     directory: Path | None = _DIR,
@@ -143,7 +128,7 @@ def next_theta(
         _show_next(s, s.next_theta())
 
 
-@_command(cls=_OneLineErrors)
+@_command(cls=OneLineErrors)
 def record(
     name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
     hit: tuple[str, str] | None = typer.Option(
@@ -202,7 +187,7 @@ def _hit_from_image(image: Path, face_diameter: float) -> list[float]:
     return [float(v) for v in found.hit]
 
 
-@_command(cls=_OneLineErrors)
+@_command(cls=OneLineErrors)
 def undo(
     name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
     trial: int | None = typer.Option(None, "--trial", help="Refuse unless this is the last trial."),
@@ -215,7 +200,7 @@ def undo(
         _show_next(s, s.next_theta())
 
 
-@_command(cls=_OneLineErrors)
+@_command(cls=OneLineErrors)
 def status(
     name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
     directory: Path | None = _DIR,
@@ -242,7 +227,23 @@ def status(
             )
 
 
-@_command(cls=_OneLineErrors)
+@_command(cls=OneLineErrors)
+def upgrade(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    directory: Path | None = _DIR,
+) -> None:
+    """Convert a journal of an older archer (format 1) to the current format."""
+    from archer.results.journal import upgrade_journal
+
+    path = session_path(name, directory)
+    if not path.is_file():
+        raise FileNotFoundError(f"no session journal at {path}")
+    backup = upgrade_journal(path)
+    with _open(name, directory) as s:
+        typer.echo(f"{path} upgraded: {len(s.trials)} trials; the old file is kept as {backup}")
+
+
+@_command(cls=OneLineErrors)
 def export(
     name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
     csv: Path = _CSV,

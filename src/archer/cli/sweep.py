@@ -6,13 +6,13 @@ from pathlib import Path
 
 import typer
 
-from archer.cli._common import run_study
+from archer.cli._common import OneLineErrors, run_study
 
 
 def register(app: typer.Typer) -> None:
     """Add the ``sweep``, ``report`` and ``export`` commands to ``app``."""
 
-    @app.command("sweep")
+    @app.command("sweep", cls=OneLineErrors)
     def sweep_command(
         config: Path = typer.Argument(..., help="The study's TOML config."),
         store: Path | None = typer.Option(
@@ -59,7 +59,7 @@ def register(app: typer.Typer) -> None:
                 rows = export_store_csv(db, csv)
             typer.echo(f"wrote {rows} trials to {csv}")
 
-    @app.command("report")
+    @app.command("report", cls=OneLineErrors)
     def report_command(
         store: Path = typer.Argument(..., help="A results store (of any archer command)."),
         figure: Path | None = typer.Option(
@@ -84,7 +84,7 @@ def register(app: typer.Typer) -> None:
         print_rows(rows, f"{name}: {store}")
         typer.echo(f"wrote {out}")
 
-    @app.command("export")
+    @app.command("export", cls=OneLineErrors)
     def export_command(
         store: Path = typer.Argument(..., help="A results store (of any archer command)."),
         csv: Path = typer.Argument(..., help="The CSV file to write (one row per trial)."),

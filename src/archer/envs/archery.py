@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from archer._validation import Array, vector
+from archer._validation import Array, at_least, vector
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.presets import make_task
 from archer.tasks.robot import RobotPreset
@@ -122,7 +122,11 @@ def make_vec(
     modes, ``gymnasium.vector.AutoresetMode``).
     With same-step autoreset the returned observation is already the next episode's (zeros):
     the hits are in ``info["final_obs"]`` and ``info["final_info"]["hit"]``.
+
+    Raises:
+        ValueError: ``num_envs`` is not a positive integer.
     """
+    at_least(num_envs, 1, "num_envs")
     return gym.make_vec(
         env_id,
         num_envs=num_envs,

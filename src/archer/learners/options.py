@@ -26,6 +26,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from archer._validation import short
+
 C = TypeVar("C")
 _TEXT_BOOLS = {"true": True, "false": False}
 _TEXT_NONE = ("none", "null")
@@ -78,7 +80,7 @@ def convert(value: Any, kind: Any, name: str) -> Any:
     if kind is float:
         return _float(value, name)
     if kind is str and not isinstance(value, str):
-        raise TypeError(f"{name} must be a string, got {value!r}")
+        raise TypeError(f"{name} must be a string, got {short(value)}")
     return value
 
 
@@ -87,7 +89,7 @@ def _bool(value: Any, name: str) -> bool:
         return bool(value)
     if isinstance(value, str) and value.strip().lower() in _TEXT_BOOLS:
         return _TEXT_BOOLS[value.strip().lower()]
-    raise TypeError(f"{name} must be a boolean (true or false), got {value!r}")
+    raise TypeError(f"{name} must be a boolean (true or false), got {short(value)}")
 
 
 def _int(value: Any, name: str) -> int:
@@ -98,7 +100,7 @@ def _int(value: Any, name: str) -> int:
             return int(value.strip())
         except ValueError:
             pass
-    raise TypeError(f"{name} must be an integer, got {value!r}")
+    raise TypeError(f"{name} must be an integer, got {short(value)}")
 
 
 def _float(value: Any, name: str) -> float:
@@ -111,17 +113,17 @@ def _float(value: Any, name: str) -> float:
             return float(value.strip())
         except ValueError:
             pass
-    raise TypeError(f"{name} must be a number, got {value!r}")
+    raise TypeError(f"{name} must be a number, got {short(value)}")
 
 
 def _tuple(value: Any, args: tuple[Any, ...], name: str) -> tuple[Any, ...]:
     items = [p for p in value.split(",") if p.strip()] if isinstance(value, str) else value
     if not isinstance(items, list | tuple):
-        raise TypeError(f"{name} must be a list of values, got {value!r}")
+        raise TypeError(f"{name} must be a list of values, got {short(value)}")
     if len(args) == 2 and args[1] is Ellipsis:
         return tuple(convert(v, args[0], f"{name}[{i}]") for i, v in enumerate(items))
     if args and len(items) != len(args):
-        raise TypeError(f"{name} must have {len(args)} values, got {value!r}")
+        raise TypeError(f"{name} must have {len(args)} values, got {short(value)}")
     kinds = args or (Any,) * len(items)
     return tuple(
         convert(v, k, f"{name}[{i}]") for i, (v, k) in enumerate(zip(items, kinds, strict=True))

@@ -3,18 +3,22 @@
 A real trial costs minutes, so every trial is committed to the journal before anything else
 happens. The journal (Python's ``sqlite3``, WAL mode, ``synchronous=FULL``) holds:
 
-* ``archer_format``: the name ``archer-session`` and the format version; a journal of another
-  name or version is refused, never misread;
+* ``archer_format``: the name ``archer-session`` and the format version (2); a journal of
+  another name or version is refused, never misread (format 1 journals can be upgraded with
+  :func:`upgrade_journal`, ``archer session upgrade NAME``);
 * ``session``: how the learner was built (name, θ₀, target, seed, hyper-parameters);
-* ``trials``: one row per trial: the θ shown, the learner's full state right after it proposed
-  that θ (``Learner.state_dict()``, RNG included) and, once recorded, the feedback.
+* ``trials``: one row per trial, each stored once: the θ shown and, once recorded, the feedback.
+  The last row is the *pending* trial, the θ to execute next; it alone also carries the
+  learner's state (``Learner.state_dict()``, RNG included, without the history, which the rows
+  hold) as it was just before it proposed that θ, and a SHA-256 digest of the recorded trials.
 
-All rows but the last carry feedback; the last is the *pending* trial, the θ to execute next.
-The pending θ is stored before it is returned, so asking again shows the same θ, and
+The journal's size is linear in the trials. To continue, the learner is rebuilt from the
+pending state and the recorded rows, asked again, and must propose the stored θ bit for bit
+(a learner whose state is restored by replay, like CMA-ES or DFO-LS, replays its history).
 :meth:`Session.record` stores the feedback, the learner's next θ and its state in one
-transaction. Killing the process at any moment leaves either the old or the new journal, and
-a resumed session continues from the stored state: its next θ is bit-identical to the one an
-uninterrupted session would have shown.
+transaction. Killing the process at any moment leaves either the old or the new journal, and a
+resumed session continues exactly: its next θ is bit-identical to the one an uninterrupted
+session would have shown.
 
 Writers take the write lock first (``BEGIN IMMEDIATE``) and check that the trial they record is
 still the pending one, so of two processes recording at once one wins and the other gets a
@@ -23,6 +27,7 @@ still the pending one, so of two processes recording at once one wins and the ot
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sqlite3
@@ -35,15 +40,16 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, positive
+from archer._validation import Array, brief, positive, short, vector
 from archer.learners.base import Best, Learner
+from archer.learners.options import make_config
 from archer.learners.registry import learner_class, make_learner
 from archer.results.export import refuse_same_file, write_trials_csv
 from archer.results.store import TrialRow
 from archer.tasks.geometry import DEFAULT_THETA0
 
 FORMAT_NAME = "archer-session"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 SUFFIX = ".archer.db"
 
 _SCHEMA = """
@@ -56,12 +62,15 @@ CREATE TABLE session (
 CREATE TABLE trials (
     trial INTEGER PRIMARY KEY,
     theta TEXT NOT NULL,
-    state TEXT NOT NULL,
+    state TEXT,
+    digest TEXT,
     proposed_at TEXT NOT NULL,
     feedback TEXT,
     recorded_at TEXT
 );
 """
+HISTORY = ("thetas", "feedback")
+"""The keys of a learner state that the trial rows hold instead."""
 
 
 class JournalError(OSError):
@@ -98,8 +107,12 @@ class Session:
         """Use :meth:`create` or :meth:`open`."""
         self.path = path
         self._conn = conn
-        self.config: dict[str, Any] = json.loads(self._one("SELECT config FROM session")[0])
-        self._expected = self._pending()[0]
+        self.config: dict[str, Any] = self._load(
+            self._one("SELECT config FROM session")[0], "its session config"
+        )
+        if not isinstance(self.config, dict):
+            raise JournalError(f"{path} is damaged: its session config is not a table")
+        self._expected = self._pending().number
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -142,39 +155,20 @@ class Session:
             built = learner(theta0, target, seed=int(seed), **options)
         else:
             built = make_learner(learner, theta0, target, seed=int(seed), **options)
-        config = {
-            "learner": built.name,
-            "learner_class": f"{type(built).__module__}:{type(built).__qualname__}",
-            "theta0": built.theta0.tolist(),
-            "target": None if built.target is None else built.target.tolist(),
-            "seed": int(seed),
-            "options": built.state_dict()["config"],
-        }
-        theta = built.ask()
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        leftovers = (tmp, tmp.with_name(tmp.name + "-wal"), tmp.with_name(tmp.name + "-shm"))
-        for leftover in leftovers:
-            leftover.unlink(missing_ok=True)
         try:
-            conn = _connect(tmp, timeout, create=True)
-            try:
-                with conn:
-                    conn.executescript(_SCHEMA)
-                    conn.execute(
-                        "INSERT INTO archer_format VALUES (?, ?)", (FORMAT_NAME, FORMAT_VERSION)
-                    )
-                    conn.execute("INSERT INTO session VALUES (1, ?, ?)", (_dumps(config), _now()))
-                    conn.execute(
-                        "INSERT INTO trials (trial, theta, state, proposed_at) VALUES (1, ?, ?, ?)",
-                        (_dumps(theta.tolist()), _dumps(built.state_dict()), _now()),
-                    )
-            finally:
-                conn.close()
-            os.link(tmp, path)  # atomic: fails if another process created the session meanwhile
-            _fsync_folder(path.parent)
+            state = built.state_dict()
+            config = {
+                "learner": built.name,
+                "learner_class": f"{type(built).__module__}:{type(built).__qualname__}",
+                "theta0": built.theta0.tolist(),
+                "target": None if built.target is None else built.target.tolist(),
+                "seed": int(seed),
+                "options": state["config"],
+            }
+            theta = built.ask()
         finally:
-            for leftover in leftovers:
-                leftover.unlink(missing_ok=True)
+            _close(built)
+        _new_journal(path, config, [], _dumps(theta.tolist()), _without_history(state), timeout)
         return cls.open(path, timeout=timeout)
 
     @classmethod
@@ -207,13 +201,13 @@ class Session:
     @property
     def pending_trial(self) -> int:
         """The 1-based number of the trial whose θ is to be executed next."""
-        return self._pending()[0]
+        return self._pending().number
 
     def next_theta(self) -> Array:
         """The θ to execute next; the same θ until a feedback is recorded for it."""
-        trial, theta, _ = self._pending()
-        self._expected = trial
-        return theta
+        pending = self._pending()
+        self._expected = pending.number
+        return pending.theta
 
     def record(self, feedback: ArrayLike, *, trial: int | None = None) -> Array:
         """Store the feedback of the pending trial and return the next θ (already stored).
@@ -225,35 +219,50 @@ class Session:
 
         Raises:
             JournalConflict: the pending trial is no longer ``trial``.
-            ValueError: the feedback is not finite or has the wrong size (nothing is written).
+            ValueError: the feedback is not finite, too large or has the wrong size, or
+                ``trial`` is not a trial of this session (nothing is written).
         """
         expected = self._expected if trial is None else trial
         with self._write():
-            number, theta, state = self._pending()
-            if number != expected and expected < number and expected >= 1:
+            pending = self._pending()
+            number = pending.number
+            _check_number(expected, number, self.path)
+            if expected < number:
                 done = self._recorded()[expected - 1]
+                hit = short(done.feedback.tolist())
                 raise JournalConflict(
-                    f"trial {expected} is already recorded (hit {done.feedback.tolist()}); the "
-                    f"pending trial is {number}: nothing written"
+                    f"trial {expected} is already recorded (hit {hit}); the pending trial is "
+                    f"{number}: nothing written"
                 )
-            _check_expected("record", expected, number, number)
-            learner = self._rebuild(state)
-            learner.tell(theta, feedback)
-            fb = learner.history.feedback[-1]
-            nxt = learner.ask()
+            rows = self._rows()
+            learner = self._rebuild(pending, rows)
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):  # the learner says why
+                    learner.tell(pending.theta, feedback)
+                fb_text = _dumps(vector(feedback, "feedback").tolist())
+                state = _without_history(learner.state_dict())
+                nxt = learner.ask()
+            finally:
+                _close(learner)
+            history = [(r[1], r[2]) for r in rows] + [(pending.theta_text, fb_text)]
             self._conn.execute(
-                "UPDATE trials SET feedback = ?, recorded_at = ? WHERE trial = ?",
-                (_dumps(fb.tolist()), _now(), number),
+                "UPDATE trials SET feedback = ?, recorded_at = ?, state = NULL, digest = NULL "
+                "WHERE trial = ?",
+                (fb_text, _now(), number),
             )
             self._conn.execute(
-                "INSERT INTO trials (trial, theta, state, proposed_at) VALUES (?, ?, ?, ?)",
-                (number + 1, _dumps(nxt.tolist()), _dumps(learner.state_dict()), _now()),
+                "INSERT INTO trials (trial, theta, state, digest, proposed_at) "
+                "VALUES (?, ?, ?, ?, ?)",
+                (number + 1, _dumps(nxt.tolist()), _dumps(state), _digest(history), _now()),
             )
         self._expected = number + 1
         return nxt
 
     def undo(self, *, trial: int | None = None) -> Trial:
         """Remove the last recorded trial; its θ becomes the pending θ again.
+
+        The learner's state before it proposed that θ is rebuilt by replaying the trials before
+        it (the journal keeps one state, the pending one).
 
         Args:
             trial: the trial to remove; default the last one. Anything else is refused.
@@ -262,15 +271,28 @@ class Session:
             The removed trial.
         """
         with self._write():
-            pending = self._pending()[0]
+            pending = self._pending().number
             if pending == 1:
                 raise ValueError(f"nothing to undo in {self.path}: no trial has been recorded yet")
-            _check_expected("undo", pending - 1 if trial is None else trial, pending - 1, pending)
+            expected = pending - 1 if trial is None else trial
+            _check_number(expected, pending, self.path)
+            _check_expected("undo", expected, pending - 1, pending)
+            rows = self._rows()
             removed = self._recorded()[-1]
+            learner = self._fresh()
+            try:
+                for number, theta_text, fb_text, _ in rows[:-1]:
+                    theta = self._theta(learner, theta_text, number)
+                    learner.tell(theta, self._load(fb_text, f"the feedback of trial {number}"))
+                state = _without_history(learner.state_dict())
+                self._theta(learner, rows[-1][1], pending - 1)
+            finally:
+                _close(learner)
             self._conn.execute("DELETE FROM trials WHERE trial = ?", (pending,))
             self._conn.execute(
-                "UPDATE trials SET feedback = NULL, recorded_at = NULL WHERE trial = ?",
-                (pending - 1,),
+                "UPDATE trials SET feedback = NULL, recorded_at = NULL, state = ?, digest = ? "
+                "WHERE trial = ?",
+                (_dumps(state), _digest([(r[1], r[2]) for r in rows[:-1]]), pending - 1),
             )
         self._expected = pending - 1
         return removed
@@ -282,8 +304,9 @@ class Session:
         return str(self.config["learner"])
 
     def learner(self) -> Learner:
-        """A learner rebuilt from the journal (its next ``ask()`` follows the pending θ)."""
-        return self._rebuild(self._pending()[2])
+        """A learner rebuilt from the journal, having proposed the pending θ (its next ``ask``
+        follows it)."""
+        return self._rebuild(self._pending(), self._rows())
 
     @property
     def trials(self) -> list[Trial]:
@@ -292,8 +315,13 @@ class Session:
 
     @property
     def best(self) -> Best | None:
-        """The recorded trial closest to the target, or ``None`` before the first record."""
-        return self.learner().best
+        """The recorded trial closest to the target (the first of equals), or ``None`` before
+        the first record."""
+        trials = self._recorded()
+        if not trials:
+            return None
+        t = min(trials, key=lambda t: t.distance)
+        return Best(t.theta, t.feedback, t.distance, t.trial)
 
     def export_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write one row per recorded trial to ``path`` in archer's one CSV convention
@@ -324,43 +352,74 @@ class Session:
         write_trials_csv(path, rows, d, m, extra=("recorded_at",))
         return path
 
-    def _rebuild(self, state: dict[str, Any]) -> Learner:
-        cls = learner_class(state["learner"], self.config.get("learner_class"))
-        return cls.from_state(state)
-
     # ------------------------------------------------------------------ internals
+    def _fresh(self) -> Learner:
+        return _fresh(self.config)
+
+    def _rebuild(self, pending: _Pending, rows: list[tuple[int, str, str, str]]) -> Learner:
+        """The learner from the pending state and the recorded rows, having asked the pending
+        θ again (it must be the stored one, bit for bit)."""
+        state = {
+            **pending.state,
+            "thetas": [self._load(r[1], f"the theta of trial {r[0]}") for r in rows],
+            "feedback": [self._load(r[2], f"the feedback of trial {r[0]}") for r in rows],
+        }
+        cls = learner_class(state["learner"], self.config.get("learner_class"))
+        try:
+            learner = cls.from_state(state)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise JournalError(f"{self.path} is inconsistent: its learner state ({exc})") from exc
+        try:
+            self._theta(learner, pending.theta_text, pending.number)
+        except BaseException:
+            _close(learner)
+            raise
+        return learner
+
+    def _theta(self, learner: Learner, theta_text: str, number: int) -> Array:
+        return _ask_stored(learner, theta_text, number, self.path)
+
+    def _load(self, text: Any, what: str) -> Any:
+        return _load(text, what, self.path)
+
     def _one(self, sql: str, params: tuple[Any, ...] = ()) -> Any:
         try:
             return self._conn.execute(sql, params).fetchone()
         except sqlite3.Error as exc:
             raise _journal_error(exc, self.path) from exc
 
-    def _pending(self) -> tuple[int, Array, dict[str, Any]]:
+    def _pending(self) -> _Pending:
         row = self._one(
-            "SELECT trial, theta, state FROM trials WHERE feedback IS NULL ORDER BY trial"
+            "SELECT trial, theta, state, digest, feedback FROM trials ORDER BY trial DESC"
         )
-        if row is None:
+        if row is None or row[4] is not None or row[2] is None:
             raise JournalError(f"{self.path} has no pending trial: the journal is damaged")
-        return int(row[0]), np.array(json.loads(row[1]), dtype=float), json.loads(row[2])
+        number = int(row[0])
+        theta = np.array(self._load(row[1], f"the theta of trial {number}"), dtype=float)
+        state = self._load(row[2], f"the learner state of trial {number}")
+        if not isinstance(state, dict):
+            raise JournalError(f"{self.path} is damaged: the learner state is not a table")
+        return _Pending(number, theta, row[1], state, row[3])
 
-    def _recorded(self) -> list[Trial]:
+    def _rows(self) -> list[tuple[int, str, str, str]]:
+        """The recorded rows as stored: (trial, θ text, feedback text, recorded_at)."""
         try:
-            rows = self._conn.execute(
+            return self._conn.execute(
                 "SELECT trial, theta, feedback, recorded_at FROM trials "
                 "WHERE feedback IS NOT NULL ORDER BY trial"
             ).fetchall()
         except sqlite3.Error as exc:
             raise _journal_error(exc, self.path) from exc
-        target = self._pending()[2]["target"]
+
+    def _recorded(self) -> list[Trial]:
+        target = self._pending().state.get("target") or self.config.get("target")
         out = []
-        for number, theta, feedback, recorded_at in rows:
-            fb = np.array(json.loads(feedback), dtype=float)
-            distance = float(np.linalg.norm(fb - np.asarray(target, dtype=float)))
-            out.append(
-                Trial(
-                    int(number), np.array(json.loads(theta), dtype=float), fb, distance, recorded_at
-                )
-            )
+        for number, theta, feedback, recorded_at in self._rows():
+            fb = np.array(self._load(feedback, f"the feedback of trial {number}"), dtype=float)
+            goal = np.zeros_like(fb) if target is None else np.asarray(target, dtype=float)
+            distance = float(np.linalg.norm(fb - goal))
+            th = np.array(self._load(theta, f"the theta of trial {number}"), dtype=float)
+            out.append(Trial(int(number), th, fb, distance, recorded_at))
         return out
 
     @contextmanager
@@ -381,19 +440,184 @@ class Session:
             raise
 
     def _check_consistency(self) -> None:
-        """The pending state's history must be exactly the recorded trials, in order."""
-        state = self._pending()[2]
-        trials = self._recorded()
-        numbers = [t.trial for t in trials]
-        same = (
-            numbers == list(range(1, len(trials) + 1))
-            and state["thetas"] == [t.theta.tolist() for t in trials]
-            and state["feedback"] == [t.feedback.tolist() for t in trials]
+        """Trials 1..n recorded in order, one pending trial n + 1 holding the one state, and
+        the pending digest is that of the recorded rows (a changed trial is refused)."""
+        try:
+            rows = self._conn.execute(
+                "SELECT trial, feedback IS NULL, state IS NULL FROM trials ORDER BY trial"
+            ).fetchall()
+        except sqlite3.Error as exc:
+            raise _journal_error(exc, self.path) from exc
+        last = len(rows) - 1
+        ok = [int(r[0]) for r in rows] == list(range(1, len(rows) + 1)) and all(
+            bool(fb_null) == (not state_null) == (i == last)
+            for i, (_, fb_null, state_null) in enumerate(rows)
         )
-        if not same:
+        if not ok:
             raise JournalError(
-                f"{self.path} is inconsistent: the stored learner state does not match its trials"
+                f"{self.path} is inconsistent: its trials are not 1..n recorded and one pending"
             )
+        history = [(r[1], r[2]) for r in self._rows()]
+        if self._pending().digest != _digest(history):
+            raise JournalError(
+                f"{self.path} is damaged or inconsistent: its recorded trials differ from their "
+                "digest (they were changed after they were recorded)"
+            )
+
+
+def _fresh(config: dict[str, Any]) -> Learner:
+    """The learner as :meth:`Session.create` built it, before its first ``ask``."""
+    cls = learner_class(config["learner"], config.get("learner_class"))
+    options: Any = make_config(cls.Config, config["options"])
+    return cls(config["theta0"], config["target"], seed=config["seed"], config=options)
+
+
+def _ask_stored(learner: Learner, theta_text: str, number: int, path: Path) -> Array:
+    """Ask ``learner``; the θ must be the stored θ of trial ``number``, bit for bit."""
+    theta = np.array(_load(theta_text, f"the theta of trial {number}", path), dtype=float)
+    asked = learner.ask()
+    if not np.array_equal(asked, theta):
+        raise JournalError(
+            f"{path} is inconsistent: the learner proposes {brief(asked)} for trial "
+            f"{number}, the journal holds {brief(theta)}"
+        )
+    return theta
+
+
+def _load(text: Any, what: str, path: Path) -> Any:
+    """JSON text read from a journal; damage is a :class:`JournalError` naming it and the file."""
+    try:
+        return json.loads(text)
+    except (TypeError, ValueError) as exc:
+        raise JournalError(f"{path} is damaged: {what} is not valid JSON ({exc})") from exc
+
+
+def upgrade_journal(path: str | os.PathLike[str], *, timeout: float = 5.0) -> Path:
+    """Convert a format-1 journal (a learner state on every row) to the current format.
+
+    The learner is rebuilt by replaying the recorded trials (each asked θ must be the stored
+    one); the new journal replaces the old file atomically, and the old file is kept as
+    ``PATH.format1``. Returns the kept old file.
+    """
+    path = Path(path)
+    backup = path.with_name(path.name + ".format1")
+    if backup.exists():
+        raise FileExistsError(f"cannot upgrade {path}: {backup} already exists")
+    conn = _connect(path, timeout, create=False)
+    try:
+        version = conn.execute("SELECT name, version FROM archer_format").fetchall()
+        if version != [(FORMAT_NAME, 1)]:
+            raise JournalError(f"{path} is not a session journal of format 1 ({version!r})")
+        config = _load(conn.execute("SELECT config FROM session").fetchone()[0], "config", path)
+        rows = conn.execute(
+            "SELECT trial, theta, feedback, proposed_at, recorded_at FROM trials ORDER BY trial"
+        ).fetchall()
+    except sqlite3.Error as exc:
+        raise _journal_error(exc, path) from exc
+    finally:
+        conn.close()
+    if Path(f"{path}-wal").exists():
+        raise JournalError(f"cannot upgrade {path}: another process has it open; try again")
+    *recorded, pending = rows
+    learner = _fresh(config)
+    try:
+        for number, theta_text, fb_text, _, _ in recorded:
+            theta = _ask_stored(learner, theta_text, number, path)
+            learner.tell(theta, _load(fb_text, f"the feedback of trial {number}", path))
+        state = _without_history(learner.state_dict())
+        _ask_stored(learner, pending[1], pending[0], path)
+    finally:
+        _close(learner)
+    os.link(path, backup)
+    _new_journal(path, config, [r[1:] for r in recorded], pending[1], state, timeout, replace=True)
+    return backup
+
+
+class _Pending(NamedTuple):
+    """The pending row: its number, θ (and its stored text), the learner state, the digest."""
+
+    number: int
+    theta: Array
+    theta_text: str
+    state: dict[str, Any]
+    digest: str | None
+
+
+def _without_history(state: dict[str, Any]) -> dict[str, Any]:
+    """A learner state without what the trial rows hold (:data:`HISTORY`)."""
+    return {k: v for k, v in state.items() if k not in HISTORY}
+
+
+def _digest(history: list[tuple[str, str]]) -> str:
+    """SHA-256 of the recorded rows' stored texts, in order."""
+    h = hashlib.sha256()
+    for theta, feedback in history:
+        h.update(f"{theta}|{feedback}\n".encode())
+    return h.hexdigest()
+
+
+def _close(learner: Any) -> None:
+    """End a learner's worker thread, if it has one (DFO-LS)."""
+    close = getattr(learner, "close", None)
+    if callable(close):
+        close()
+
+
+def _new_journal(
+    path: Path,
+    config: dict[str, Any],
+    recorded: list[tuple[str, str, str, str]],
+    theta: str,
+    state: dict[str, Any],
+    timeout: float,
+    *,
+    replace: bool = False,
+) -> None:
+    """Write a complete journal under a temporary name, then move it into place atomically.
+
+    ``recorded`` holds (θ text, feedback text, proposed_at, recorded_at) of the recorded trials;
+    ``theta`` and ``state`` are the pending trial's. Without ``replace`` an existing ``path``
+    is never replaced (another process created the session meanwhile).
+    """
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    leftovers = (tmp, tmp.with_name(tmp.name + "-wal"), tmp.with_name(tmp.name + "-shm"))
+    for leftover in leftovers:
+        leftover.unlink(missing_ok=True)
+    try:
+        conn = _connect(tmp, timeout, create=True)
+        try:
+            with conn:
+                conn.executescript(_SCHEMA)
+                conn.execute(
+                    "INSERT INTO archer_format VALUES (?, ?)", (FORMAT_NAME, FORMAT_VERSION)
+                )
+                conn.execute("INSERT INTO session VALUES (1, ?, ?)", (_dumps(config), _now()))
+                conn.executemany(
+                    "INSERT INTO trials (trial, theta, feedback, proposed_at, recorded_at) "
+                    "VALUES (?, ?, ?, ?, ?)",
+                    [(i + 1, t, f, p, r) for i, (t, f, p, r) in enumerate(recorded)],
+                )
+                conn.execute(
+                    "INSERT INTO trials (trial, theta, state, digest, proposed_at) "
+                    "VALUES (?, ?, ?, ?, ?)",
+                    (
+                        len(recorded) + 1,
+                        theta,
+                        _dumps(state),
+                        _digest([(t, f) for t, f, _, _ in recorded]),
+                        _now(),
+                    ),
+                )
+        finally:
+            conn.close()
+        if replace:
+            os.replace(tmp, path)
+        else:  # atomic: fails if another process created the session meanwhile
+            os.link(tmp, path)
+        _fsync_folder(path.parent)
+    finally:
+        for leftover in leftovers:
+            leftover.unlink(missing_ok=True)
 
 
 def _connect(path: Path, timeout: float, *, create: bool) -> sqlite3.Connection:
@@ -417,6 +641,12 @@ def _check_format(conn: sqlite3.Connection, path: Path) -> None:
     if len(rows) != 1 or rows[0][0] != FORMAT_NAME:
         raise JournalError(f"{path} is not an archer session journal (format {rows!r})")
     version = rows[0][1]
+    if version == 1:
+        raise JournalError(
+            f"{path} is a session journal of format 1 (an older archer, whose journal grew "
+            f"quadratically); convert it with 'archer session upgrade {path}' (the old file "
+            "is kept next to it)"
+        )
     if not isinstance(version, int) or version != FORMAT_VERSION:
         newer = isinstance(version, int) and version > FORMAT_VERSION
         why = "a newer archer" if newer else "an unknown format"
@@ -435,12 +665,24 @@ def _check_expected(what: str, expected: int, actual: int, pending: int) -> None
         )
 
 
+def _check_number(trial: Any, pending: int, path: Path) -> None:
+    """Refuse a trial number that this session has not proposed (0, negative, the future)."""
+    if isinstance(trial, bool) or not isinstance(trial, int | np.integer) or trial < 1:
+        raise ValueError(f"trials are numbered from 1, got trial {trial!r} (in {path})")
+    if trial > pending:
+        raise ValueError(
+            f"trial {trial} has not been proposed yet in {path}: the pending trial is {pending}"
+        )
+
+
 def _journal_error(exc: sqlite3.Error, path: Path) -> JournalError:
     text = str(exc)
     if "locked" in text or "busy" in text:
         return JournalError(f"{path} is locked by another process; try again ({text})")
     if "not a database" in text:
         return JournalError(f"{path} is not an archer session journal ({text})")
+    if "malformed" in text or "corrupt" in text:
+        return JournalError(f"{path} is damaged: SQLite reports '{text}'; restore it from a backup")
     return JournalError(f"{path}: {text}")
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from archer._validation import short
 from archer.learners.registry import LearnerEntry, learner_entry, learner_names
 from archer.runs.seeds import session_seeds
 from archer.tasks.presets import TaskPreset, task_names, task_preset
@@ -60,6 +62,12 @@ TOP_KEYS = {
     "learners",
     "tasks",
 }
+MAX_TRIALS = 1_000_000
+"""The most trials one session may have: every trial is held in memory and stored."""
+MAX_SESSIONS = 1_000_000
+"""The most sessions one study may plan (each is a row of the store, and planned in memory)."""
+MAX_CELLS = 10_000
+"""The most (learner cell, task cell) pairs; each is built once before any work."""
 LEARNER_KEYS = {"name", "label", "options", "grid"}
 TASK_KEYS = {"preset", "label", "options", "grid"}
 
@@ -170,7 +178,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> StudyConfig
     """Validate a config given as a dict (the TOML layout of the module docstring)."""
     where = f"{source}:"
     if not isinstance(data, Mapping):
-        raise ValueError(f"{where} a study config must be a table (a dict), got {data!r}")
+        raise ValueError(f"{where} a study config must be a table (a dict), got {short(data)}")
     _known(data, TOP_KEYS, where)
     name = data.get("name")
     if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
@@ -178,9 +186,14 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> StudyConfig
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ValueError(f"{where} description must be a string, got {description!r}")
+    if "root_seed" not in data:
+        raise ValueError(
+            f"{where} root_seed is missing: every session's randomness comes from it; "
+            "add e.g. root_seed = 0"
+        )
     root_seed = _integer(data.get("root_seed"), "root_seed", where)
     seeds = _seeds(data.get("seeds"), where)
-    trials = _integer(data.get("trials", 60), "trials", where, minimum=1)
+    trials = _integer(data.get("trials", 60), "trials", where, minimum=1, maximum=MAX_TRIALS)
     stop_within = data.get("stop_within")
     if stop_within is not None and not (_number(stop_within) and stop_within > 0):
         raise ValueError(f"{where} stop_within must be a positive number, got {stop_within!r}")
@@ -193,6 +206,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> StudyConfig
         _entry(e, TASK_KEYS, "preset", f"{where} [[tasks]] #{i + 1}")
         for i, e in enumerate(_tables(data, "tasks", where))
     ]
+    _check_size(learners, tasks, len(seeds), where)
     normalised = {
         "name": name,
         "description": description,
@@ -265,6 +279,27 @@ def _grid(
     return tuple(specs)
 
 
+def _check_size(
+    learners: list[dict[str, Any]], tasks: list[dict[str, Any]], seeds: int, where: str
+) -> None:
+    """Refuse a grid too large to plan before expanding it (counts only)."""
+
+    def points(entry: dict[str, Any]) -> int:
+        return math.prod(len(values) for values in entry["grid"].values())
+
+    cells = sum(map(points, learners)) * sum(map(points, tasks))
+    if cells > MAX_CELLS:
+        raise ValueError(
+            f"{where} the grid has {cells:,} learner × task cells, more than {MAX_CELLS:,}; "
+            "split the study or shorten its grid lists"
+        )
+    if cells * seeds > MAX_SESSIONS:
+        raise ValueError(
+            f"{where} the grid has {cells * seeds:,} sessions ({cells:,} cells × {seeds:,} "
+            f"seeds), more than {MAX_SESSIONS:,}; split the study into several stores"
+        )
+
+
 def _close(learner: Any) -> None:
     close = getattr(learner, "close", None)
     if callable(close):
@@ -290,7 +325,7 @@ def _show(value: Any) -> str:
 
 def _entry(entry: Any, allowed: set[str], key: str, where: str) -> dict[str, Any]:
     if not isinstance(entry, Mapping):
-        raise ValueError(f"{where} must be a table, got {entry!r}")
+        raise ValueError(f"{where} must be a table, got {short(entry)}")
     _known(entry, allowed, where)
     name = entry.get(key)
     known = learner_names() if key == "name" else task_names()
@@ -301,10 +336,10 @@ def _entry(entry: Any, allowed: set[str], key: str, where: str) -> dict[str, Any
     grid = entry.get("grid", {})
     for part, value in (("options", options), ("grid", grid)):
         if not isinstance(value, Mapping):
-            raise ValueError(f"{where} {part} must be a table, got {value!r}")
+            raise ValueError(f"{where} {part} must be a table, got {short(value)}")
     for option, values in grid.items():
         if not isinstance(values, list) or not values:
-            raise ValueError(f"{where} grid.{option} must be a non-empty list, got {values!r}")
+            raise ValueError(f"{where} grid.{option} must be a non-empty list, got {short(values)}")
         if option in options:
             raise ValueError(f"{where} {option!r} is both in options and in grid")
     label = entry.get("label", name)
@@ -324,20 +359,28 @@ def _seeds(value: Any, where: str) -> list[int]:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise ValueError(f"{where} the grid is empty: seeds must be at least 1, got {value}")
+        if value > MAX_SESSIONS:
+            raise ValueError(f"{where} seeds must be at most {MAX_SESSIONS:,}, got {value:,}")
         return list(range(value))
+    if isinstance(value, list) and len(value) > MAX_SESSIONS:
+        raise ValueError(f"{where} seeds lists {len(value):,} indices, more than {MAX_SESSIONS:,}")
     if isinstance(value, list) and value:
         seeds = [_integer(v, "seeds[]", where) for v in value]
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"{where} seeds lists an index twice: {value}")
         return seeds
     raise ValueError(
-        f"{where} seeds must be a count ≥ 1 or a non-empty list of indices, got {value!r}"
+        f"{where} seeds must be a count ≥ 1 or a non-empty list of indices, got {short(value)}"
     )
 
 
-def _integer(value: Any, name: str, where: str, minimum: int = 0) -> int:
+def _integer(
+    value: Any, name: str, where: str, minimum: int = 0, maximum: int | None = None
+) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{where} {name} must be an integer ≥ {minimum}, got {value!r}")
+        raise ValueError(f"{where} {name} must be an integer ≥ {minimum}, got {short(value)}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{where} {name} must be at most {maximum:,}, got {value:,}")
     return value
 
 

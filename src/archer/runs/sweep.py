@@ -13,7 +13,8 @@ Every command that runs many sessions (``archer sweep``, ``benchmark``, ``n-swee
 3. Run the jobs with joblib: ``loky`` across local cores (default), ``sequential`` in this
    process, or ``dask`` on a ``distributed`` cluster (a scheduler address or a local cluster).
    Results come back as jobs finish and this process writes each job's sessions in one
-   transaction, so a crash loses at most the running jobs.
+   transaction, so a crash loses at most the running jobs. A worker ends itself when this
+   process dies (:func:`end_with_parent`), so ``kill -9`` leaves no worker behind.
 
 Every number depends only on the config: a session's streams come from the one seeding rule
 (:mod:`archer.runs.seeds`), so the store is the same for any worker count, backend or order.
@@ -24,6 +25,9 @@ corrected command is not refused.
 from __future__ import annotations
 
 import json
+import os
+import threading
+import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -186,11 +190,12 @@ def _execute(
             yield run_job(job, *params)
         return
     calls = (delayed(run_job)(job, *params) for job in jobs)
+    workers = min(n_jobs if n_jobs > 0 else _cores(), len(jobs))  # never more than the work
     if backend == "loky":
-        workers = min(n_jobs if n_jobs > 0 else _cores(), len(jobs))
-        yield from Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")(calls)
+        with parallel_config(backend="loky", initializer=end_with_parent, initargs=(os.getpid(),)):
+            yield from Parallel(n_jobs=workers, return_as="generator_unordered")(calls)
         return
-    with _dask_client(dask_scheduler, n_jobs), parallel_config(backend="dask"):
+    with _dask_client(dask_scheduler, workers), parallel_config(backend="dask"):
         yield from Parallel(return_as="generator_unordered")(calls)
 
 
@@ -212,12 +217,35 @@ def _dask_client(address: str | None, n_jobs: int) -> Iterator[Any]:
         with Client(address) as client:
             yield client
         return
-    workers = None if n_jobs == -1 else n_jobs
     with (
-        LocalCluster(n_workers=workers, threads_per_worker=1) as cluster,
+        LocalCluster(n_workers=n_jobs, threads_per_worker=1) as cluster,
         Client(cluster) as client,
     ):
         yield client
+
+
+_watching: list[int] = []  # the parent this process watches, once started
+
+
+def end_with_parent(parent: int, poll_s: float = 0.5) -> None:
+    """Exit this process as soon as ``parent``, the process that started it, is gone (the
+    initializer of the loky workers).
+
+    joblib's loky workers outlive a parent killed with ``kill -9`` (they wait for work for
+    minutes); a daemon thread polls ``os.getppid()``, which is no longer ``parent`` once the
+    parent has died (the orphan is adopted; also if it died while this worker was starting), and
+    ends the worker with ``os._exit``. Started once per process.
+    """
+    if _watching:
+        return
+    _watching.append(parent)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="archer-parent-watch", daemon=True).start()
 
 
 def run_job(

@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import SeedLike
+from archer._validation import SeedLike, brief, short
 from archer.learners.base import Learner, frozen_fields
 
 R = TypeVar("R", bound="ReplayLearner")
@@ -84,8 +84,8 @@ class ReplayLearner(Learner):
             asked = learner.ask()
             if not np.array_equal(asked, np.asarray(theta, dtype=float)):
                 raise ValueError(
-                    f"replaying {cls.name}: trial {i + 1} asked {asked.tolist()}, the state "
-                    f"recorded {theta}; the state does not come from this learner and config"
+                    f"replaying {cls.name}: trial {i + 1} asked {brief(asked)}, the state "
+                    f"recorded {short(theta)}; the state does not come from this learner and config"
                 )
             learner.tell(theta, fb)
         if learner.rng.bit_generator.state != state["rng"]:

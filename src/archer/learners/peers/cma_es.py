@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, SeedLike, at_least, positive
+from archer._validation import Array, SeedLike, at_least, brief, positive, short
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 from archer.learners.peers._replay import ReplayLearner, require
 
@@ -106,7 +106,7 @@ class CMAES(ReplayLearner, ScalarLearner):
         if expected is None or not np.array_equal(np.asarray(theta, dtype=float), expected):
             raise ValueError(
                 "CMA-ES must be told the θ it asked, in order; "
-                f"expected {None if expected is None else expected.tolist()}, got {theta!r}"
+                f"expected {None if expected is None else brief(expected)}, got {short(theta)}"
             )
         super().tell(theta, feedback)
 

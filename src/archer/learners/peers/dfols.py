@@ -38,7 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, SeedLike, positive
+from archer._validation import Array, SeedLike, brief, positive, short
 from archer.learners.peers._replay import ReplayLearner, require
 from archer.learners.robust import random_frame
 
@@ -197,7 +197,7 @@ class DFOLS(ReplayLearner):
         if self._pending is None or not np.array_equal(np.asarray(theta, float), self._pending):
             raise ValueError(
                 "DFO-LS must be told the θ it asked last; expected "
-                f"{None if self._pending is None else self._pending.tolist()}, got {theta!r}"
+                f"{None if self._pending is None else brief(self._pending)}, got {short(theta)}"
             )
         super().tell(theta, feedback)
 

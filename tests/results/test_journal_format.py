@@ -1,0 +1,216 @@
+"""The journal of format 2: every offered learner, linear size, one clear line for bad input."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import warnings
+
+import numpy as np
+import pytest
+from journal_helpers import dump, shoot
+
+from archer import Session
+from archer.cli import main
+from archer.learners.registry import learner_entry, learner_names, make_learner
+from archer.results.journal import JournalError, upgrade_journal
+
+OFFERED = [n for n in learner_names() if learner_entry(n).available]
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _alone(name: str, trials: int, seed: int) -> list[np.ndarray]:
+    """The θ a learner proposes in one process with nothing stored."""
+    learner = make_learner(name, [4.0, 0.3, 2.2], seed=seed)
+    out = []
+    for _ in range(trials):
+        theta = learner.ask()
+        out.append(theta)
+        learner.tell(theta, shoot(theta))
+    out.append(learner.ask())
+    getattr(learner, "close", lambda: None)()
+    return out
+
+
+@pytest.mark.parametrize("name", OFFERED)
+def test_every_offered_learner_resumes_bit_identically(tmp_path, name):
+    path = tmp_path / "s.archer.db"
+    Session.create(path, learner=name, seed=5).close()
+    shown = []
+    for _ in range(9):  # a new process would do the same: every step reopens the journal
+        with Session.open(path) as s:
+            theta = s.next_theta()
+            shown.append(theta)
+            s.record(shoot(theta))
+    with Session.open(path) as s:
+        shown.append(s.next_theta())
+        assert s.learner().n_told == 9 and s.best is not None
+    assert [t.tobytes() for t in shown] == [t.tobytes() for t in _alone(name, 9, 5)]
+    with Session.open(path) as s:  # undo rebuilds the state before trial 9 by replay
+        s.undo()
+        assert s.record(shoot(s.next_theta())).tobytes() == shown[-1].tobytes()
+
+
+@pytest.mark.parametrize("name", ["cma_es", "dfols"])
+def test_the_session_commands_work_with_the_peers(tmp_path, capsys, name):
+    if name not in OFFERED:
+        pytest.skip(f"{name} is not installed")
+    folder = ["--dir", str(tmp_path)]
+    assert _cli(capsys, "session", "start", "q", "--learner", name, "--seed", "1", *folder)[0] == 0
+    for hit in (("0.1", "0.2"), ("0.3", "-0.1")):
+        code, out, err = _cli(capsys, "session", "record", "q", "--hit", *hit, *folder)
+        assert code == 0, err
+    code, out, err = _cli(capsys, "session", "status", "q", *folder)
+    assert code == 0 and "best: trial 1" in out, err
+
+
+def test_each_trial_is_stored_once_and_one_state_in_all(tmp_path):
+    """Linear size: recorded rows hold θ and feedback only; the one state does not grow."""
+    path = tmp_path / "s.archer.db"
+    sizes = {}
+    with Session.create(path, seed=2) as s:
+        for n in range(1, 41):
+            s.record(shoot(s.next_theta()))
+            if n in (10, 40):
+                with sqlite3.connect(path) as conn:
+                    states = conn.execute("SELECT state FROM trials WHERE state IS NOT NULL")
+                    (state,) = states.fetchall()
+                sizes[n] = len(state[0])
+                assert "thetas" not in json.loads(state[0])
+    assert abs(sizes[40] - sizes[10]) < 40  # counters may gain a key or a digit
+
+
+def test_a_journal_of_format_1_is_refused_with_one_line_then_upgraded(tmp_path, capsys):
+    path = tmp_path / "old.archer.db"
+    _format_1(path, trials=5)
+    before = path.read_bytes()
+    code, _, err = _cli(capsys, "session", "status", str(path))
+    assert code == 1 and len(err.strip().splitlines()) == 1
+    assert "format 1" in err and "archer session upgrade" in err
+    assert path.read_bytes() == before
+    code, out, err = _cli(capsys, "session", "upgrade", str(path))
+    assert code == 0 and "5 trials" in out, err
+    assert (tmp_path / "old.archer.db.format1").read_bytes() == before
+    straight = tmp_path / "new.archer.db"
+    with Session.create(straight, seed=3) as s:
+        for _ in range(5):
+            s.record(shoot(s.next_theta()))
+    assert dump(path) == dump(straight)
+    with pytest.raises(FileExistsError, match="already exists"):
+        upgrade_journal(path)
+
+
+def _format_1(path, trials):
+    """A journal as the first release wrote it: a full learner state on every row."""
+    learner = make_learner("archer", [4.0, 0.3, 2.2], seed=3)
+    config = {
+        "learner": "archer",
+        "learner_class": "archer.learners.archer:ARCHER",
+        "theta0": [4.0, 0.3, 2.2],
+        "target": None,
+        "seed": 3,
+        "options": learner.state_dict()["config"],
+    }
+    conn = sqlite3.connect(path)
+    with conn:
+        conn.executescript(
+            "CREATE TABLE archer_format (name TEXT NOT NULL, version INTEGER NOT NULL);"
+            "CREATE TABLE session (id INTEGER PRIMARY KEY, config TEXT, created_at TEXT);"
+            "CREATE TABLE trials (trial INTEGER PRIMARY KEY, theta TEXT NOT NULL, state TEXT "
+            "NOT NULL, proposed_at TEXT NOT NULL, feedback TEXT, recorded_at TEXT);"
+        )
+        conn.execute("INSERT INTO archer_format VALUES ('archer-session', 1)")
+        conn.execute("INSERT INTO session VALUES (1, ?, 't')", (json.dumps(config),))
+        for n in range(1, trials + 2):
+            theta = learner.ask()
+            fb = shoot(theta) if n <= trials else None
+            conn.execute(
+                "INSERT INTO trials VALUES (?, ?, ?, 't', ?, ?)",
+                (
+                    n,
+                    json.dumps(theta.tolist()),
+                    json.dumps(learner.state_dict()),
+                    None if fb is None else json.dumps(fb),
+                    None if fb is None else "t",
+                ),
+            )
+            if fb is not None:
+                learner.tell(theta, fb)
+    conn.close()
+
+
+def test_a_hit_too_large_is_one_line_and_stores_nothing(tmp_path, capsys):
+    folder = ["--dir", str(tmp_path)]
+    assert _cli(capsys, "session", "start", "u", "--seed", "1", *folder)[0] == 0
+    before = dump(tmp_path / "u.archer.db")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code, _, err = _cli(capsys, "session", "record", "u", "--hit", "1e300", "1e300", *folder)
+    assert code == 1 and "too large" in err and len(err.strip().splitlines()) == 1
+    assert [w.message for w in caught] == []
+    assert dump(tmp_path / "u.archer.db") == before
+
+
+@pytest.mark.parametrize(
+    "trial, message",
+    [("0", "trials are numbered from 1, got trial 0"), ("3", "trial 3 has not been proposed")],
+)
+def test_a_trial_number_that_does_not_exist_is_named(tmp_path, capsys, trial, message):
+    folder = ["--dir", str(tmp_path)]
+    assert _cli(capsys, "session", "start", "u", "--seed", "1", *folder)[0] == 0
+    before = dump(tmp_path / "u.archer.db")
+    code, _, err = _cli(
+        capsys, "session", "record", "u", "--hit", "0", "0", "--trial", trial, *folder
+    )
+    assert code == 1 and message in err and "another process" not in err
+    assert dump(tmp_path / "u.archer.db") == before
+
+
+@pytest.mark.parametrize(
+    "sql, message",
+    [
+        (
+            "UPDATE trials SET theta = '[1.0, ' WHERE trial = 2",
+            "trials differ from their digest",
+        ),
+        ("UPDATE session SET config = '{bad'", "its session config is not valid JSON"),
+        ("UPDATE trials SET state = 'nope' WHERE feedback IS NULL", "the learner state of trial 4"),
+    ],
+)
+def test_damaged_rows_are_named_with_the_file(tmp_path, capsys, sql, message):
+    path = tmp_path / "d.archer.db"
+    with Session.create(path, seed=1) as s:
+        for _ in range(3):
+            s.record(shoot(s.next_theta()))
+    with sqlite3.connect(path) as conn:
+        conn.execute(sql)
+    conn.close()
+    code, _, err = _cli(capsys, "session", "status", str(path))
+    assert code == 1 and len(err.strip().splitlines()) == 1
+    assert str(path) in err and "damaged" in err and message in err, err
+
+
+def test_a_damaged_page_is_named_with_the_file(tmp_path, capsys):
+    path = tmp_path / "d.archer.db"
+    with Session.create(path, seed=1) as s:
+        for _ in range(30):
+            s.record(shoot(s.next_theta()))
+    data = bytearray(path.read_bytes())
+    page = 4096
+    assert len(data) > 3 * page
+    data[2 * page : 3 * page] = b"\xa5" * page  # a page of the trials table is garbage
+    path.write_bytes(bytes(data))
+    code, _, err = _cli(capsys, "session", "status", str(path))
+    assert code == 1 and len(err.strip().splitlines()) == 1
+    assert str(path) in err and "damaged" in err, err
+    with pytest.raises(JournalError, match="damaged"):
+        Session.open(path)
