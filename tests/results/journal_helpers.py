@@ -25,9 +25,13 @@ def shoot(theta: object) -> list[float]:
     return ArcheryTask().evaluate(theta).feedback.tolist()  # type: ignore[arg-type]
 
 
-def run(path: Path, trials: int, seed: int = 7, pause: float = 0.0) -> Session:
+def run(
+    path: Path, trials: int, seed: int = 7, pause: float = 0.0, learner: str = "archer"
+) -> Session:
     """Open (or create) the session at ``path`` and record until ``trials`` are recorded."""
-    session = Session.open(path) if path.exists() else Session.create(path, seed=seed)
+    session = (
+        Session.open(path) if path.exists() else Session.create(path, learner=learner, seed=seed)
+    )
     print("START", flush=True)
     while len(session.trials) < trials:
         theta = session.next_theta()
