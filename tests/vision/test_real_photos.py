@@ -10,7 +10,7 @@ import pytest
 
 from archer.vision import ArrowNotFound, MultipleArrows, TargetNotFound, detect
 from archer.vision.detect import DetectorConfig
-from archer.vision.render import Arrow, Camera, Conditions, Scene, render
+from archer.vision.render import Camera, Conditions, Scene, render
 from archer.vision.scenes import make_set
 
 SMALL = {"width": 320, "height": 240}
@@ -40,16 +40,17 @@ def test_a_printer_and_white_balance_the_shipped_colours_never_saw():
 
 
 def test_green_clutter_off_the_face_is_not_an_arrow():
-    """Tips are searched on the face only: green pins and grass around it are ignored."""
+    """Tips are searched on the face only: green pins, grass and a tip on the boss are ignored."""
     scene = _scene(
         paper_size=0.66,
         pins=((0.3, 0.3), (-0.3, 0.3), (0.3, -0.3), (-0.3, -0.3)),
         pin_rgb=(40, 230, 60),
         grass_level=-0.45,
     )
-    shot = render([0.05, 0.12], scene=scene, camera=SQUARE_ON, seed=2)
+    hits = [[0.4, 0.25], [0.05, 0.12]]  # the first in the boss, off the face
+    shot = render(hits, scene=scene, camera=SQUARE_ON, seed=2)
     found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
-    assert _error(found, [0.05, 0.12]) < 0.005
+    assert _error(found, hits[1]) < 0.005
 
 
 def test_a_second_arrow_is_refused_without_the_previous_photo_and_told_apart_with_it():
@@ -101,19 +102,22 @@ def test_lines_on_the_colour_boundaries_and_white_paper_around_the_white_ring():
     assert _error(found, [0.0, 0.2]) < 0.005
 
 
-def test_a_coloured_nock_is_never_reported_as_the_hit():
-    """Only the nock is coloured: a tip-coloured blob off the plane is no tip (area, shape)."""
-    arrow = Arrow(style="nock", length=0.6)
-    scene = _scene(paper_size=0.66, arrow=arrow)
-    for k, direction in enumerate([(1.0, 0.3, -0.2), (1.0, -0.25, 0.25), (1.0, 0.1, 0.4)]):
-        shot = render(
-            [0.05, -0.05], scene=scene, camera=SQUARE_ON, arrow_directions=direction, seed=k
-        )
-        try:
-            found = detect(shot.image, config=DetectorConfig(face_diameter=0.6))
-        except ArrowNotFound:
-            continue
-        assert not found.reliable or _error(found, [0.05, -0.05]) < 0.02
+def test_a_coloured_nock_is_not_a_tip():
+    """A tip is a disc on the plane; a nock (a cylinder twice as long as wide, magnified by
+    parallax to a tip's area) or a speck is not, whatever its colour: roundness and area."""
+    from archer.vision.arrows import find_blobs
+    from archer.vision.render import TIP
+
+    classes = np.zeros((200, 300), np.uint8)
+    cv2.circle(classes, (60, 100), 15, TIP, -1)  # 1 px = 1 mm: the 3 cm tip
+    cv2.rectangle(classes, (150, 92), (185, 107), TIP, -1)  # a near nock, 3.6 × 1.6 cm
+    cv2.circle(classes, (250, 100), 4, TIP, -1)  # a speck (a pin's head)
+    g_m = np.array([[0.001, 0, -0.15], [0, -0.001, 0.1], [0, 0, 1.0]])  # pixels → metres
+    blobs = find_blobs(classes, np.zeros(2), g_m, 0.03, 1.0)
+    config = DetectorConfig()
+    tips = [b for b in blobs if b.is_tip(config.tip_area_range, config.tip_roundness)]
+    assert len(blobs) == 3 and len(tips) == 1
+    np.testing.assert_allclose(tips[0].centre, [-0.09, 0.0], atol=0.001)
 
 
 def test_too_small_for_the_tip_and_too_blurred_for_the_rings_say_which():

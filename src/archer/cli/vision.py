@@ -243,7 +243,8 @@ def demo_cmd(
     ] = 0.05,
     save_dir: Annotated[Path | None, typer.Option(help="Write every photo there.")] = None,
     model: Annotated[
-        Path | None, typer.Option(help="Colour models from calibrate (default: shipped).")
+        Path | None,
+        typer.Option(help="Colour models from calibrate (default: adapted to each photo)."),
     ] = None,
 ) -> None:
     """A whole ARCHER session where every feedback is measured in a rendered photo."""

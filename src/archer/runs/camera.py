@@ -135,7 +135,7 @@ def run_camera_session(
         stop_within: stop at the first *measured* hit closer than this to the centre.
         scene: the scene (default: the task's distance, height and face on a 1.5 m boss).
         camera: the camera (default :func:`demo_camera`, 1280×960).
-        model: colour models (default: the shipped ones).
+        model: calibrated colour models (default: colours adapted to each photo).
         seed: seed of the lighting and the image noise.
         image_dir: if given, every photo is written there as ``shot_NNN.jpg``.
 

@@ -97,13 +97,15 @@ def seed_face(yuv: NDArray[np.uint8]) -> Seed:
             continue
         (cu, cv), (au, av), angle = cv2.fitEllipse(contour)
         seed = Seed((float(cu), float(cv)), (float(au), float(av)), float(angle))
-        if not np.isfinite(seed.face_px) or seed.face_px < 4:
+        if not np.isfinite(seed.face_px) or not 4 <= seed.face_px <= max(h, w):
             continue
         x0, y0 = (max(int(c - 1.1 * seed.face_px), 0) for c in seed.centre)
         x1, y1 = (
             int(seed.centre[0] + 1.1 * seed.face_px) + 1,
             int(seed.centre[1] + 1.1 * seed.face_px) + 1,
         )
+        if min(y1, h) - y0 < 4 or min(x1, w) - x0 < 4:
+            continue
         vv, uu = np.mgrid[y0 : min(y1, h) : 2, x0 : min(x1, w) : 2]
         r = seed.radius(uu.astype(float), vv.astype(float))
         box = np.s_[y0 : min(y1, h) : 2, x0 : min(x1, w) : 2]

@@ -256,6 +256,8 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
     )
     x0, y0 = max(int(seed.centre[0] - reach), 0), max(int(seed.centre[1] - reach), 0)
     x1, y1 = min(int(seed.centre[0] + reach) + 1, w), min(int(seed.centre[1] + reach) + 1, h)
+    if x1 - x0 < 16 or y1 - y0 < 16:
+        raise TargetNotFound("no archery face in the image: the candidate lies off the photo")
     region = np.ascontiguousarray(yuv[y0:y1, x0:x1])
     colours = None
     if model is not None:
