@@ -192,7 +192,6 @@ def _ends(
 
 def find_shaft_entry(
     anomaly: NDArray[np.uint8],
-    tips: NDArray[np.bool_],
     offset: Array,
     g_m: Array,
     face_px: float,
@@ -202,10 +201,11 @@ def find_shaft_entry(
     """The entry point of the one shaft on the face (module docstring).
 
     The shaft is the strongest straight line of ``anomaly`` pixels (a probabilistic Hough
-    transform); its ends are the longest run of anomalies along it. The entry end is told from
-    the nock end by, in order: an end off the face or at the photo's edge cannot enter it; the
-    coloured nock (``tips``: the tip-coloured pixels) lies at the nock end; the vanes make the
-    nock end wider [ours].
+    transform; a line starting at one of its ends is its shadow or a vane, another strong line
+    is a second arrow); its ends are the longest run of anomalies along it. The entry end is
+    told from the nock end by, in order: an end off the face or at the photo's edge cannot
+    enter it; the vanes (and a nock) make the nock end wider [ours]. Not by colour: a green end
+    may be a half-hidden tip (the entry) or a coloured nock.
 
     Raises:
         ArrowNotFound: no shaft, or its entry end cannot be told (the photo is refused).
@@ -241,6 +241,11 @@ def find_shaft_entry(
         apart = max(abs((other[:2] - best[:2]) @ n), abs((other[2:] - best[:2]) @ n))
         if np.hypot(*(other[2:] - other[:2])) < 0.6 * np.hypot(*(best[2:] - best[:2])):
             break
+        touching = min(
+            np.hypot(*(p - q)) for p in (other[:2], other[2:]) for q in (best[:2], best[2:])
+        )
+        if touching < 0.06 * face_px:  # the shaft's own shadow or vanes, from one of its ends
+            continue
         if abs(w @ u) < np.cos(np.radians(5)) or apart > 0.05 * face_px:
             raise MultipleArrows("two shafts on the face and no previous photo to tell the new one")
     half = max(3.0, 0.02 * face_px)
@@ -267,15 +272,9 @@ def find_shaft_entry(
     entry = -1
     if can_enter.sum() == 1:
         entry, reason = int(np.argmax(can_enter)), "the other end is off the face"
-    elif can_enter.sum() == 2:
-        ty, tx = np.nonzero(tips)
-        if len(tx):
-            nock = np.c_[tx, ty].astype(float).mean(axis=0)
-            dist = [np.hypot(*(nock - e)) for e in ends]
-            if min(dist) < 0.1 * face_px and max(dist) > 3 * min(dist):
-                entry, reason = int(np.argmax(dist)), "the coloured nock is at the other end"
-        if entry < 0 and max(width) > 1.6 * max(min(width), 1e-9):
-            entry, reason = int(np.argmin(width)), "the vanes are at the other end"
+    elif can_enter.sum() == 2 and max(width) > 1.6 * max(min(width), 1e-9):
+        # Not the colour: a green end may be a half-hidden tip (the entry) or a nock (not).
+        entry, reason = int(np.argmin(width)), "the vanes are at the other end"
     if entry < 0:
         raise ArrowNotFound(
             "no arrow tip on the face, and the shaft's entry point cannot be told from its nock "

@@ -51,7 +51,6 @@ from archer.vision.face import (
     to_plane,
 )
 from archer.vision.orientation import Orientation, from_edges, from_marker
-from archer.vision.render import TIP
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
 SEED_SIZE = 400  # the seed works on images at most this wide [ours]
@@ -389,7 +388,13 @@ def detect(
     if not tips:
         if face.colours is None:
             _no_tip(blobs, search)
-        return _from_shaft(img, face, g_m, orientation, config, new)
+        try:
+            return _from_shaft(img, face, g_m, orientation, config, new)
+        except ArrowNotFound as exc:
+            raise ArrowNotFound(
+                f"no arrow tip on the face (searched within {search:.3f} m of the centre), and "
+                f"no shaft's entry: {exc}"
+            ) from exc
     tip = tips[0]
     radius = float(np.hypot(*tip.centre))
     if radius > config.accept_radius:
@@ -440,9 +445,8 @@ def _from_shaft(
     anomaly = anomalies(face.classes, radius, band, r)
     if new is not None:
         anomaly &= new.astype(np.uint8)
-    tips = face.classes == TIP
     entry = find_shaft_entry(
-        anomaly, tips, np.array([x0, y0], float), g_m, face.face_px, r, (img.shape[1], img.shape[0])
+        anomaly, np.array([x0, y0], float), g_m, face.face_px, r, (img.shape[1], img.shape[0])
     )
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
@@ -528,8 +532,8 @@ def _metres_per_pixel(g_m: Array, px: Array) -> float:
 
 
 RING_SHARE = 0.4  # c: the fit's error over its points' RMS, hundreds of points [calibrated]
-ASSUMED_ROLL_SIGMA_DEG = 1.75  # a hand-held camera's roll, ±3° uniform: σ = 3/√3 [ours]
-HALF_CONFIDENCE_ERROR = 0.0075  # predicted error at confidence 0.5, metres [calibrated, docs]
+ASSUMED_ROLL_SIGMA_DEG = 3.0  # a hand-held camera: ±3° typical, 8° seen [ours]
+HALF_CONFIDENCE_ERROR = 0.009  # predicted error at confidence 0.5, metres [calibrated, docs]
 
 
 def predicted_error(
@@ -537,13 +541,14 @@ def predicted_error(
 ) -> tuple[float, tuple[str, ...]]:
     """The hit's predicted error (metres, one σ) and notes on what made it large [ours].
 
-    σ² = σ_rings² + σ_tip² + σ_roll² with σ_rings = c · ring_rms · (1 + |hit|/R) (the centre and the
-    scale of the fit), σ_tip = pixel + (tip radius) · |1 − ratio| / 2 (a part of the tip hidden or
-    merged with a neighbour moves its centre), σ_roll = |hit| · σ_orientation (radians).
+    σ² = σ_rings² + σ_tip² + σ_roll² with σ_rings = c · ring_rms · (1 + |hit|/R) (the centre
+    and the scale of the fit), σ_tip = 0.3 pixel + (tip radius) · |1 − ratio| / 2 (a part of the
+    tip hidden or merged with a neighbour moves its centre), σ_roll = |hit| · σ_orientation
+    (radians).
     """
     radius = float(np.hypot(*tip.centre))
     rings = RING_SHARE * ring_rms * (1 + radius / config.face_radius)
-    tip_sigma = pixel + 0.5 * config.tip_diameter / 2 * abs(1 - tip.area_ratio)
+    tip_sigma = 0.3 * pixel + 0.5 * config.tip_diameter / 2 * abs(1 - tip.area_ratio)
     roll = radius * np.radians(orientation.sigma_deg)
     notes = []
     if not orientation.measured:
