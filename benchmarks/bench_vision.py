@@ -12,7 +12,7 @@ told only the face's diameter (and given the previous photo where an older arrow
 off. Part 2 bins the confidence of every detection against the fraction within 2 cm (the
 calibration curve; ``--figure`` writes it). Part 3 times :func:`detect` alone on decoded arrays
 at 640×480 and 1280×960. Part 4 measures the peak memory (``tracemalloc``) of sampling the
-calibration pixels from 4 … 32 photos. Part 5 runs ``--sessions`` ARCHER sessions (stop at the
+calibration pixels from 4, 8 and 16 photos. Part 5 runs ``--sessions`` ARCHER sessions (stop at the
 first measured hit within 5 cm, at most 60 shots) with simulator feedback and through the camera
 (``run_camera_session``, 1280×960 photos with the typical set's imaging conditions).
 """
@@ -154,7 +154,7 @@ def timing(n: int) -> None:
 def calibration_memory() -> None:
     print("\n## Calibration memory: sampling labelled pixels from N photos (640×480)\n")
     print("| photos | peak MiB |\n|---:|---:|")
-    for n in (4, 8, 16, 32):
+    for n in (4, 8, 16):
         images, labels = itertools.tee(rendered(n))  # zip reads them in step: one photo held
         tracemalloc.start()
         training_pixels((p[0] for p in images), (p[1] for p in labels))

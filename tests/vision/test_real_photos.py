@@ -167,3 +167,13 @@ def test_the_marker_is_drawn_so_that_opencv_reads_it():
         cv2.cvtColor(shot.image, cv2.COLOR_BGR2GRAY)
     )
     assert ids is not None and ids.ravel().tolist() == [11]
+
+
+def test_a_shafts_two_edges_do_not_make_an_orientation():
+    """The boss's or paper's edges are two edges apart; a shaft's two sides are one object."""
+    from archer.vision.orientation import _apart
+
+    shaft = np.array([[1.3, 0.0], [1.3, 0.03]])  # midpoints of two parallel, close segments
+    assert not _apart(np.array([0.5, 180.4]), shaft)
+    assert _apart(np.array([0.5, 180.4]), np.array([[0.0, 1.3], [0.0, -1.3]]))  # top, bottom
+    assert _apart(np.array([0.5, 90.3]), np.array([[0.0, 1.3], [1.3, 0.0]]))  # a corner

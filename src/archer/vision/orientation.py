@@ -62,7 +62,7 @@ def _apart(angles: Array, mids: Array, gap: float = 0.3) -> bool:
     """Whether agreeing segments come from two edges of the boss or paper, not one object:
     two of them perpendicular, or parallel lines ``gap`` face radii or more apart (the two
     edges of a shaft are parallel and close) [ours]."""
-    vertical = np.abs((angles + 45) % 180 - 90) < 45  # within 45° of the plane's vertical
+    vertical = np.abs(angles % 180 - 90) < 45  # within 45° of the plane's vertical
     for group, coord in ((vertical, 0), (~vertical, 1)):
         if group.sum() >= 2 and np.ptp(mids[group, coord]) >= gap:
             return True
