@@ -1,181 +1,325 @@
-"""Robust ARCHER: its pure pieces, its safeguards, and that it solves the paper's task."""
+"""Robust ARCHER: each rule of the learner pinned by a test that fails without it."""
+
+from __future__ import annotations
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
 
-from archer import ARCHER, ArcheryTask, run_session
+from archer.learners import ARCHER, RobustARCHER
 from archer.learners.robust import (
-    RobustARCHER,
-    error_model_weights,
     fit_affine,
+    fit_weights,
+    least_explored,
+    lm_step,
+    noise_model,
+    noise_radius,
     random_frame,
     simplex_probes,
-    trust_region_step,
+    update_radius,
 )
-from archer.tasks import ObservationNoise
-
-floats = st.floats(-3, 3, allow_nan=False)
-
-
-@given(count=st.integers(2, 4), scale=st.floats(0.01, 10), seed=st.integers(0, 2**32 - 1))
-@settings(max_examples=50, deadline=None)
-def test_simplex_is_regular_centred_and_of_the_given_radius(count, scale, seed):
-    probes = simplex_probes(3, count, scale, np.random.default_rng(seed))
-    assert probes.shape == (count, 3)
-    np.testing.assert_allclose(probes.sum(axis=0), 0, atol=1e-9 * scale)
-    np.testing.assert_allclose(np.linalg.norm(probes, axis=1), scale, rtol=1e-9)
-    gaps = [np.linalg.norm(probes[i] - probes[j]) for i in range(count) for j in range(i)]
-    np.testing.assert_allclose(gaps, gaps[0], rtol=1e-9)
+from archer.runs.session import run_session
+from archer.tasks.archery import ArcheryTask
 
 
-def test_simplex_rejects_too_many_vertices():
-    with pytest.raises(ValueError, match="2 to 4 vertices, not 5"):
-        simplex_probes(3, 5, 1.0, np.random.default_rng(0))
+def rosenbrock(x):
+    return np.array([10 * (x[1] - x[0] ** 2), 1 - x[0]])
 
 
-def test_random_frame_is_orthogonal_and_seeded():
-    frame = random_frame(3, np.random.default_rng(4))
-    np.testing.assert_allclose(frame.T @ frame, np.eye(3), atol=1e-12)
-    np.testing.assert_array_equal(frame, random_frame(3, np.random.default_rng(4)))
+def beale(x):
+    return np.array(
+        [1.5 - x[0] * (1 - x[1]), 2.25 - x[0] * (1 - x[1] ** 2), 2.625 - x[0] * (1 - x[1] ** 3)]
+    )
 
 
+def drive(learner, f, trials):
+    """ask/tell ``trials`` times; the radius after each trial."""
+    radii = []
+    for _ in range(trials):
+        theta = learner.ask()
+        learner.tell(theta, f(theta))
+        radii.append(learner.radius)
+    return np.array(radii)
+
+
+# ---------------------------------------------------------------- the pure functions
+def test_simplex_is_regular_centred_and_starts_on_the_frame():
+    frame = random_frame(4, np.random.default_rng(0))
+    for count in (2, 3, 5):
+        v = simplex_probes(frame, count)
+        gaps = np.linalg.norm(v[:, None] - v[None], axis=-1)[np.triu_indices(count, 1)]
+        assert np.allclose(v.sum(axis=0), 0) and np.allclose(np.linalg.norm(v, axis=1), 1)
+        assert np.allclose(gaps, gaps[0]) and np.allclose(v[0], frame[:, 0])
+    with pytest.raises(ValueError, match="2 to 5 vertices"):
+        simplex_probes(frame, 6)
+
+
+def test_fit_interpolates_an_infinite_weight_and_is_exact_on_affine_data():
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((6, 3))
+    jac_true = rng.standard_normal((2, 3))
+    feedback = np.array([0.5, -1.0]) + x @ jac_true.T
+    noisy = feedback + 0.1 * rng.standard_normal(feedback.shape)
+    weights = fit_weights(np.linalg.norm(x, axis=1), 0.0, 1.0)
+    a, jac = fit_affine(x, feedback, weights)
+    assert np.allclose(a, [0.5, -1.0]) and np.allclose(jac, jac_true)
+    x[0] = 0.0  # the centre; without noise its weight is infinite and the fit passes through it
+    a, _ = fit_affine(x, noisy, fit_weights(np.linalg.norm(x, axis=1), 0.0, 1.0))
+    assert np.array_equal(a, noisy[0])
+
+
+def test_noise_model_reads_the_noise_and_not_the_curvature():
+    rng = np.random.default_rng(2)
+    gaps = np.geomspace(0.01, 1.0, 30)
+    curvature = (gaps**2)[:, None] * np.array([[0.3, 0.4]])
+    sigma2, _ = noise_model(gaps, curvature, 3)
+    assert sigma2 < 1e-12
+    noise = 0.05 * rng.standard_normal((30, 2))
+    sigma2, _ = noise_model(gaps, curvature + noise, 3)
+    assert 0.3 * 2 * 0.05**2 < sigma2 < 2 * 2 * 0.05**2  # E‖e‖² = m σ², the median rule low
+    assert noise_model(gaps[:5], noise[:5], 3) == (0.0, 1.0)  # too few degrees of freedom
+
+
+@settings(max_examples=30, deadline=None)
 @given(
-    a=arrays(np.float64, (2, 3), elements=floats),
-    b=arrays(np.float64, 2, elements=floats),
-    seed=st.integers(0, 2**32 - 1),
+    st.integers(1, 4),
+    st.integers(1, 4),
+    st.floats(1e-3, 10.0),
+    st.integers(0, 2**31 - 1),
 )
-@settings(max_examples=50, deadline=None)
-def test_fit_recovers_an_affine_map_exactly(a, b, seed):
+def test_lm_step_stays_in_the_region_and_is_gauss_newton_inside(m, d, radius, seed):
     rng = np.random.default_rng(seed)
-    thetas = rng.normal(size=(8, 3))
-    feedback = thetas @ a.T + b
-    centre = thetas[2]
-    intercept, jac = fit_affine(thetas, feedback, centre, rng.uniform(0.5, 2, 8), ridge=0.0)
-    np.testing.assert_allclose(jac, a, atol=1e-8)
-    np.testing.assert_allclose(intercept, a @ centre + b, atol=1e-8)
+    jac, residual = rng.standard_normal((m, d)), rng.standard_normal(m)
+    step, clipped = lm_step(residual, jac, radius)
+    gauss_newton = -np.linalg.pinv(jac) @ residual
+    assert np.linalg.norm(step) <= radius * (1 + 1e-9)
+    if np.linalg.norm(gauss_newton) <= radius:
+        assert not clipped and np.allclose(step, gauss_newton)
+    else:
+        assert clipped and np.linalg.norm(step) == pytest.approx(radius, rel=1e-8)
+        # no shorter vector of that length does better: compare with the scaled GN direction
+        scaled = gauss_newton * radius / np.linalg.norm(gauss_newton)
+        assert (
+            np.linalg.norm(residual + jac @ step) <= np.linalg.norm(residual + jac @ scaled) + 1e-12
+        )
 
 
-def test_ridge_pulls_the_map_towards_the_prior():
-    thetas = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])  # z never explored
-    feedback = thetas[:, :2] * 2.0
-    prior = np.array([[0.0, 0, 5.0], [0, 0, -5.0]])
-    _, jac = fit_affine(thetas, feedback, thetas[0], np.ones(3), ridge=1e-6, prior=prior)
-    np.testing.assert_allclose(jac[:, 2], [5.0, -5.0], rtol=1e-6)  # unexplored: the prior
-    np.testing.assert_allclose(jac[:, :2], 2 * np.eye(2), atol=1e-4)  # explored: the data
+def test_radius_update_halves_on_failure_and_doubles_the_step_on_success():
+    assert update_radius(1.0, -3.0, 0.2) == 0.5  # the shrink factor is 2, whatever the step
+    assert update_radius(1.0, 0.09, 1.0) == 0.5
+    assert update_radius(1.0, 0.5, 0.3) == 1.0
+    assert update_radius(1.0, 0.9, 0.8) == 3.2
+    assert update_radius(1.0, 0.9, 0.1) == 1.0
 
 
-def test_error_model_weights_trust_near_trials_without_noise_and_flatten_with_it():
-    rng = np.random.default_rng(0)
-    gaps = np.linspace(0.0, 1.0, 12)
-    support = np.ones(12, dtype=bool)
-    curved = np.column_stack([gaps**2, np.zeros(12)])  # pure curvature residuals
-    noisy = 0.05 * rng.normal(size=(12, 2))
-    w_curved, _ = (error_model_weights(gaps, curved, support, 7), None)
-    w_noisy = error_model_weights(gaps, noisy, support, 7)
-    for w in (w_curved, w_noisy):
-        assert np.all(w > 0) and np.isclose(w.mean(), 1.0)
-    assert w_curved[1] / w_curved[-1] > 1e3  # the nearest decide
-    assert w_noisy[1] / w_noisy[-1] < 10  # averaged
+def test_noise_radius_is_the_step_that_moves_the_feedback_by_the_noise():
+    jac = np.array([[2.0, 0.0], [0.0, 0.5]])
+    assert noise_radius(0.04, jac) == pytest.approx(0.1)  # σ̂ = 0.2, ‖J‖ = 2
+    assert noise_radius(0.0, jac) == 0.0  # no noise, no floor
+    assert noise_radius(0.04, np.zeros((2, 2))) == 0.0
 
 
+def test_least_explored_finds_the_missing_direction():
+    x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    direction = least_explored(x, 1.0)
+    assert direction is not None and abs(direction[2]) == pytest.approx(1.0)
+    assert least_explored(np.vstack([x, [0.0, 0.0, 1.0]]), 1.0) is None
+    assert least_explored(np.vstack([x, [0.0, 0.0, 9.0]]), 1.0) is not None  # too far to count
+
+
+# ---------------------------------------------------------------- the rules, in a session
+@settings(max_examples=8, deadline=None)
 @given(
-    jac=arrays(np.float64, (2, 3), elements=floats),
-    a=arrays(np.float64, 2, elements=floats),
-    radius=st.floats(1e-3, 10),
+    st.lists(st.floats(-3.0, 3.0), min_size=2, max_size=2),
+    st.floats(-2.0, 2.0),
+    st.integers(0, 1000),
 )
-@settings(max_examples=100, deadline=None)
-def test_trust_region_step_never_leaves_the_region(jac, a, radius):
-    step = trust_region_step(a, jac, np.zeros(2), radius)
-    assert np.all(np.isfinite(step))
-    assert np.linalg.norm(step) <= radius * (1 + 1e-12)
+def test_rescaling_theta_or_the_feedback_gives_the_same_trials(log_d, log_c, seed):
+    """θ → D θ (and the scale with it), feedback → c·feedback: the same trials up to rounding."""
+    d, c = 10.0 ** np.array(log_d), 10.0**log_c
+    theta0 = np.array([-1.2, 1.0])
+    plain = RobustARCHER(theta0, seed=seed, scale=[0.1, 0.1])
+    scaled = RobustARCHER(theta0 * d, seed=seed, scale=list(0.1 * d))
+    for _ in range(12):
+        a, b = plain.ask(), scaled.ask()
+        np.testing.assert_allclose(b / d, a, rtol=1e-9, atol=1e-9)
+        plain.tell(a, rosenbrock(a))
+        scaled.tell(b, c * rosenbrock(b / d))
 
 
-def test_a_vanishing_map_still_gives_a_finite_step_of_the_trust_radius():
-    """Found by hypothesis: a subnormal J made J⁺ overflow and the step NaN."""
-    jac = np.full((2, 3), 2.2250738585e-313)
-    step = trust_region_step(np.array([0.1, 0.0]), jac, np.zeros(2), 1.0)
-    assert np.all(np.isfinite(step)) and np.linalg.norm(step) == pytest.approx(1.0)
-    zero = trust_region_step(np.ones(2), np.zeros((2, 3)), np.zeros(2), 1.0)
-    assert np.array_equal(zero, [0.0, 0.0, 0.0])
+@pytest.mark.parametrize(("f", "theta0"), [(rosenbrock, [-1.2, 1.0]), (beale, [1.0, 1.0])])
+def test_noise_free_feedback_converges_to_rounding(f, theta0):
+    learner = RobustARCHER(theta0, seed=0)
+    radii = drive(learner, f, 80)
+    start = np.linalg.norm(f(np.array(theta0)))
+    assert learner.best.distance <= 1e-8 * start
+    assert np.all(np.isfinite(radii))
 
 
-def test_first_model_step_hits_a_linear_maps_target_exactly():
-    """On f(θ) = Aθ + b the simplex model is exact: trial 4 hits, unless the random plane is
-    ill-conditioned and a geometry probe comes first (counted)."""
-    a = np.array([[0.1, 0.5, 0.0], [0.4, 0.0, 0.5]])
-    b = np.array([0.3, -0.2])
-    exact = 0
+def test_radius_halves_exactly_after_a_failed_step():
+    a = np.array([[1.0, 0.3], [0.2, 1.0]])
+    learner = RobustARCHER([0.0, 0.0], [0.3, -0.2], seed=0)
+    drive(learner, lambda th: a @ th, 3)  # the simplex: three trials span the plane
+    theta = learner.ask()
+    learner.tell(theta, [30.0, -20.0])  # much worse than predicted
+    assert learner.radius == 0.5 and learner.counters["trust_shrink"] == 1
+
+
+def test_radius_grows_after_a_step_that_did_what_was_predicted():
+    a = np.array([[1.0, 0.3], [0.2, 1.0]])
+    learner = RobustARCHER([0.0, 0.0], [30.0, -20.0], seed=0)  # a far target: clipped steps
+    radii = drive(learner, lambda th: a @ th, 8)
+    assert radii[-1] > 1.0 and learner.counters["trust_grow"] >= 1
+
+
+def test_geometry_step_explores_the_direction_the_warmup_left_out():
+    """d = 3, m = 2: three probes span a plane; a step the model must clip goes out of it."""
+    a = np.array([[1.0, 0.4, 0.0], [0.0, 0.8, -0.5]])
+    learner = RobustARCHER(np.zeros(3), [30.0, -20.0], seed=0)
+    drive(learner, lambda th: a @ th, 3)
+    plane = learner.history.thetas - learner.recommendation
+    theta = learner.ask()
+    normal = np.linalg.svd(plane)[2][-1]
+    out_of_plane = abs((theta - learner.recommendation) @ normal)
+    assert learner.counters["geometry_steps"] == 1
+    assert out_of_plane == pytest.approx(learner.radius * learner.scale[0])
+
+
+def test_without_noise_the_centre_is_the_best_trial():
+    """Where the learner sees no noise (σ̂ = 0) its centre is the best trial; on noise-free
+    feedback σ̂ falls to 0 as the trials close in (early, curvature can pass for noise)."""
+    learner = RobustARCHER([-1.2, 1.0], seed=3)
+    noise_free = 0
+    for _ in range(40):
+        theta, previous = learner.ask(), learner.centre
+        learner.tell(theta, rosenbrock(theta))
+        if learner.n_told > 1 and learner._noise(previous)[0] == 0.0:  # the noise it judged by
+            noise_free += 1
+            assert learner.centre == int(np.argmin(learner._distances))
+    assert noise_free >= 10 and learner.sigma2 == 0.0
+
+
+def test_with_noise_the_centre_is_truly_better_than_the_luckiest_shot():
+    """The noise-aware centre (the fit's value, not one shot's) beats the raw best trial on
+    the truth; a rule that took the raw best would tie."""
+    a = np.array([[1.0, 0.3], [0.2, 1.0]])
+    centre, luckiest = [], []
     for seed in range(10):
-        learner = RobustARCHER(np.zeros(3), seed=seed)
-        result = run_session(lambda theta: a @ theta + b, learner, trials=4)
-        if "geometry_probes" not in learner.counters:
-            assert result.distances[3] < 1e-9
-            exact += 1
-    assert exact >= 5
+        rng = np.random.default_rng(seed)
+        learner = RobustARCHER([0.0, 0.0], [0.3, -0.2], seed=seed)
+        drive(learner, lambda th, rng=rng: a @ th + 0.1 * rng.standard_normal(2), 40)
+        centre.append(np.linalg.norm(a @ learner.recommendation - [0.3, -0.2]))
+        luckiest.append(np.linalg.norm(a @ learner.best.theta - [0.3, -0.2]))
+    assert np.mean(centre) < 0.8 * np.mean(luckiest)
+
+
+def test_noise_stops_the_radius_from_shrinking_below_the_noise():
+    """A failed step shrinks Δ to max(Δ/2, min(Δ, Δ_σ)), Δ_σ = σ̂ / ‖J‖: not below the noise."""
+    a = np.array([[1.0, 0.3], [0.2, 1.0]])
+    floored = 0
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        learner = RobustARCHER([0.0, 0.0], [0.3, -0.2], seed=seed)
+        drive(learner, lambda th, rng=rng: a @ th + 0.2 * rng.standard_normal(2), 30)
+        theta = learner.ask()
+        if learner._pending is None:
+            continue  # a geometry step: no ratio test
+        before = learner.radius
+        learner.tell(theta, a @ theta + [3.0, 3.0])  # far worse than predicted
+        if learner._geometry_due:
+            continue
+        floor = noise_radius(learner.sigma2, learner._model(learner.centre)[1])
+        assert learner.radius == pytest.approx(max(0.5 * before, min(before, floor)))
+        floored += floor > 0.5 * before
+    assert floored >= 1
+
+
+def test_more_outputs_than_inputs_converges_to_a_stationary_point_and_says_so():
+    def f(x):
+        return np.array([x[0] - 1, x[1] - 2, x[0] + x[1] - 1, x[0] * x[1]])
+
+    learner = RobustARCHER([0.0, 0.0], seed=0)
+    drive(learner, f, 60)
+    assert learner.stationary and learner.best.distance > 1.0
+    zero = RobustARCHER([-1.2, 1.0], seed=0)
+    drive(zero, rosenbrock, 60)
+    assert not zero.stationary
+
+
+def test_a_failed_trial_halves_the_radius_and_the_next_step_is_shorter():
+    a = np.array([[1.0, 0.3], [0.2, 1.0]])
+    learner = RobustARCHER([0.0, 0.0], [3.0, -2.0], seed=0)
+    drive(learner, lambda th: a @ th, 4)
+    theta = learner.ask()
+    centre = learner.recommendation
+    gap = np.linalg.norm((theta - centre) / learner.scale)
+    before = learner.radius
+    learner.tell_failure(theta)
+    assert learner.radius == pytest.approx(0.5 * min(before, gap))
+    nxt = learner.ask()
+    assert np.linalg.norm((nxt - centre) / learner.scale) <= learner.radius * (1 + 1e-9)
+    assert learner.counters["failed_trials"] == 1 and learner.n_told == 4
+
+
+def test_failed_warmup_probes_are_tried_again_closer():
+    learner = RobustARCHER([0.0, 0.0], [0.0, 0.0], seed=0)
+    first = [learner.ask()]
+    learner.tell_failure(first[0])
+    for _ in range(2):
+        first.append(learner.ask())
+        learner.tell_failure(first[-1])
+    again = learner.ask()
+    assert np.linalg.norm(again) == pytest.approx(0.5 * np.linalg.norm(first[0]))
+
+
+def test_overflowing_feedback_is_refused_and_leaves_no_trace():
+    for cls in (RobustARCHER, ARCHER):
+        learner = cls([1.0, 2.0], seed=0)
+        theta = learner.ask()
+        with pytest.raises(ValueError, match="overflows"):
+            learner.tell(theta, [1e300, 1e300])
+        assert learner.n_told == 0
+
+
+def test_state_round_trip_mid_session_continues_bit_for_bit():
+    learner = RobustARCHER([-1.2, 1.0], seed=4)
+    drive(learner, rosenbrock, 9)
+    clone = RobustARCHER.from_state(learner.state_dict())
+    for _ in range(6):
+        a, b = learner.ask(), clone.ask()
+        assert np.array_equal(a, b)
+        learner.tell(a, rosenbrock(a))
+        clone.tell(b, rosenbrock(b))
+
+
+@pytest.mark.parametrize(
+    ("scale", "match"),
+    [
+        (0.0, "scale must be finite and positive"),
+        (-1.0, "scale must be finite and positive"),
+        (float("nan"), "scale must be finite and positive"),
+        (float("inf"), "scale must be finite and positive"),
+        ([0.1, 0.0, 0.1], "scale must be finite and positive"),
+        ([0.1, 0.1], "scale has 2 components but theta0 has 3"),
+        ([[0.1]], "scale must be a number or a vector"),
+    ],
+)
+def test_bad_scales_are_named(scale, match):
+    with pytest.raises(ValueError, match=match):
+        RobustARCHER([4.0, 0.3, 2.2], scale=scale)
+
+
+def test_default_scale_is_dfols_s():
+    assert np.allclose(RobustARCHER([4.0, -0.3, 2.2]).scale, 0.4)
+    assert np.allclose(RobustARCHER([0.01, 0.0]).scale, 0.1)
 
 
 def test_solves_the_paper_task_in_a_small_seeded_batch():
     task = ArcheryTask()
     firsts = []
-    for seed in range(40):
-        result = run_session(task, RobustARCHER(task.theta0, seed=seed), trials=20)
+    for seed in range(30):
+        result = run_session(task, RobustARCHER(task.theta0, seed=seed), trials=12)
         firsts.append(result.first_hit(0.05))
-    assert all(f is not None and f <= 10 for f in firsts)
-    assert np.median(firsts) <= 5  # the published rule: 5 (paper-spec §6)
-    assert np.quantile(firsts, 0.9, method="inverted_cdf") <= 6  # the published rule: 9–10
-
-
-def test_beats_the_published_rule_where_it_stalls_or_flies_off():
-    """The published rule's failure modes (paper-spec §3.2) on the same seeds."""
-    task = ArcheryTask()
-    robust, published = [], []
-    for seed in range(40):
-        for learner, speeds in ((RobustARCHER, robust), (ARCHER, published)):
-            result = run_session(task, learner(task.theta0, seed=seed), trials=30)
-            speeds.append(float(np.linalg.norm(result.thetas, axis=1).max()))
-    assert max(robust) < 10.0 < max(published)
-
-
-def test_noisy_session_counts_its_safeguards_and_stays_bounded():
-    task = ObservationNoise(ArcheryTask(), 0.03, seed=5)
-    learner = RobustARCHER(task.theta0, seed=5)
-    result = run_session(task, learner, trials=40)
-    assert result.counters == learner.counters
-    assert sum(result.counters.values()) > 0
-    steps = np.linalg.norm(np.diff(result.thetas, axis=0), axis=1)
-    assert np.all(np.isfinite(result.thetas))
-    assert steps.max() <= 2 * (learner.config.trust_bounds[1] + learner.config.probe_scale)
-    assert result.first_hit(0.1) is not None
-
-
-def test_recommendation_is_a_told_trial_and_theta0_before():
-    learner = RobustARCHER([4.0, 0.3, 2.2], seed=0)
-    np.testing.assert_array_equal(learner.recommendation, [4.0, 0.3, 2.2])
-    run_session(ArcheryTask(), learner, trials=8)
-    assert any(np.array_equal(learner.recommendation, t) for t in learner.history.thetas)
-
-
-@pytest.mark.parametrize(
-    ("options", "match"),
-    [
-        ({"probe_scale": 0.0}, "probe_scale"),
-        ({"trust_radius": 10.0}, "trust_bounds"),
-        ({"shrink_below": 0.9}, "shrink_below"),
-        ({"support": 1}, "support"),
-        ({"ridge": -1.0}, "ridge"),
-        ({"min_conditioning": float("nan")}, "min_conditioning"),
-    ],
-)
-def test_bad_hyper_parameters_are_named(options, match):
-    with pytest.raises(ValueError, match=match):
-        RobustARCHER([4.0, 0.3, 2.2], **options)
-
-
-def test_published_archer_is_still_the_default_rule():
-    """Robust ARCHER is a separate learner: ARCHER's own defaults and numbers are untouched."""
-    learner = ARCHER([4.0, 0.3, 2.2], seed=0)
-    assert learner.config.n_best == 3 and learner.config.ridge == 0.0
-    assert learner.name == "archer" and RobustARCHER.name == "robust_archer"
+    assert all(f is not None and f <= 8 for f in firsts)
+    assert np.mean(firsts) < 5.07  # DFO-LS's mean on 1,000 sessions (docs/benchmark.md)

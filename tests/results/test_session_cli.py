@@ -102,7 +102,7 @@ BAD_STARTS = [
     (["--learner", "sgd"], "unknown learner 'sgd'"),
     (["--seed", "-3"], "seed must be non-negative"),
     (["--option", "n_bets=4"], "unexpected keyword argument 'n_bets'"),
-    (["--option", "n_best=1"], "n_best must be at least 2, got 1"),
+    (["--learner", "archer", "--option", "n_best=1"], "n_best must be at least 2, got 1"),
     (["--option", "n_best"], "--option must be KEY=VALUE, got 'n_best'"),
 ]
 
@@ -115,7 +115,16 @@ def test_a_bad_start_is_one_line_and_creates_nothing(tmp_path, capsys, args, mes
 
 
 def test_learner_options_are_stored(tmp_path, capsys):
-    args = ["--option", "n_best=4", "--option", "warmup_std=0.25", "--option", "tie_break=false"]
+    args = [
+        "--learner",
+        "archer",
+        "--option",
+        "n_best=4",
+        "--option",
+        "warmup_std=0.25",
+        "--option",
+        "tie_break=false",
+    ]
     code, _, err = _cli(capsys, "session", "start", "bow", *args, "--dir", str(tmp_path))
     assert code == 0, err
     with Session.open(tmp_path / "bow.archer.db") as s:

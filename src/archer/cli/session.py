@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperCommand
 
+from archer.learners.registry import learner_names
 from archer.results.journal import Session, session_path
 
 
@@ -106,7 +107,11 @@ def start(
     name: str = typer.Argument(
         ..., metavar="NAME", help="Session name (or path); the journal is NAME.archer.db."
     ),
-    learner: str = typer.Option("archer", "--learner", help="archer or power."),
+    learner: str = typer.Option(
+        "robust_archer",
+        "--learner",
+        help="A learner of the registry: " + ", ".join(learner_names()) + ".",
+    ),
     theta0: str | None = typer.Option(
         None, "--theta0", help="Start parameters, e.g. '4,0.3,2.2' [default: the archery θ₀]."
     ),

@@ -103,7 +103,8 @@ class Learner(ABC):
             raise ValueError(
                 f"feedback has {fb.size} components but the target has {self.target.size}: {fb}"
             )
-        distance = float(np.linalg.norm(fb - self.target))
+        with np.errstate(over="ignore"):  # an overflow is refused right below, without a warning
+            distance = float(np.linalg.norm(fb - self.target))
         if not np.isfinite(distance):
             raise ValueError(
                 f"feedback {brief(fb)} is too large: its distance to the target overflows"

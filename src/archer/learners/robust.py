@@ -1,35 +1,33 @@
-"""Robust ARCHER: the paper's vector regression with the safeguards its failure modes call for.
+"""Robust ARCHER: ARCHER's vector regression inside a scale-free Levenberg–Marquardt trust region.
 
-The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference. This variant
-keeps its idea, a local linear map from θ to the feedback vector solved for the target, and adds
-one fix for each failure measured on the archery task (README, "Benchmark"):
+The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference for the
+reproduction. This learner keeps its idea, a local linear map from θ to the feedback vector
+solved for the target, and makes it safe on anyone's system. Every length in θ comes from one
+scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR]); the
+learner works in x = θ / s, so rescaling θ (and s with it) changes nothing. Every length in
+the feedback comes from the feedback itself (its residuals and their estimated noise).
 
-1. **Well-spread warm-up.** Trials 1..m+1 are the vertices of a regular simplex of radius
-   ``probe_scale`` centred on θ₀, in a random orientation. Random warm-up noise sometimes gives
-   nearly collinear points whose regression extrapolates wildly (the published rule shot at
-   > 2,000 m/s in 200 sessions), and a centred simplex makes the first model second-order
-   accurate at θ₀.
-2. **A local, noise-aware fit.** An affine model r ≈ a + J (θ − θ_c) around the centre θ_c is
-   fitted to *all* trials by weighted least squares. The weights come from an error model
-   fitted to the residuals, noise σ² plus curvature c²g⁴ at distance g
-   (:func:`error_model_weights`):
-   without noise the nearest trials decide (ARCHER's secant step); with noise many shots are
-   averaged. A ridge pulls J towards its previous estimate, so shots that cluster within the
-   noise cannot turn it into garbage.
-3. **Geometry check.** Three trials span only a plane of θ (N = 3 in d = 3). If the fitted map
-   is ill-conditioned (σ_min / σ_max of J below ``min_conditioning``), the plane nearly contains
-   the direction the feedback is blind to; the next trial is then a probe along the direction
-   the trials have explored least, instead of a long step on a bad plane.
-4. **A trust region.** The least-norm step to the model's solution is cut to radius Δ, which is
-   halved when the step achieved less than a quarter of the predicted reduction of the distance
-   and doubled when it achieved more than three quarters on the boundary (the classic ratio
-   test). Δ_max caps every step, so no shot is ever absurd; Δ_min keeps noise from freezing it.
-5. **A recommendation that is not the luckiest shot.** The centre θ_c moves to the newest trial
-   only if the model refitted around it predicts an outcome closer to the target than the model
-   around the old centre; :attr:`RobustARCHER.recommendation` returns it.
+1. **Warm-up**: min(m, d) + 1 vertices of a randomly oriented regular simplex of radius 1 (in
+   x) around θ₀, enough for a first map on the subspace they span (ARCHER's N = 3 for the
+   2-D archery feedback).
+2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over all trials,
+   weights w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) from an error model of noise σ̂² and
+   curvature ĉ² at distance g_i (:func:`noise_model`). Without noise the nearest trials decide
+   and the centre is interpolated (ARCHER's secant step); with noise many trials are averaged.
+3. **Step** (:func:`lm_step`): the Levenberg–Marquardt step, min ‖a − r_T + J δ‖ subject to
+   ‖δ‖ ≤ Δ, from the centre x_c, the best trial (noise-aware when the feedback is noisy).
+4. **Ratio test** (:func:`update_radius`): ρ = actual / predicted reduction of ‖r − r_T‖²;
+   Δ halves on failure and grows on success. Its only floor is the noise scale
+   Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`): without noise there is none, and the distance keeps
+   falling to rounding; with noise Δ stops shrinking where trials would only tell the noise.
+5. **Geometry**: a failed step whose local trials do not span every direction is followed by a
+   probe along the least-explored direction instead of a shrink (:func:`least_explored`).
+6. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
+   Δ below its distance from the centre; nothing non-finite enters the state.
 
-Every safeguard that fires is counted in ``counters``: ``geometry_probes``, ``step_clipped``,
-``trust_grow``, ``trust_shrink``, ``centre_kept``.
+Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``noise_limited``,
+``centre_kept``, ``failed_trials``. :attr:`RobustARCHER.stationary` says when the centre is a
+stationary point of ‖r − r_T‖² that does not reach the target (more outputs than inputs).
 """
 
 from __future__ import annotations
@@ -38,13 +36,13 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import nnls
 
-from archer._validation import Array, at_least, positive
+from archer._validation import Array, brief
 from archer.learners.base import Learner
 
-_UNEXPLORED_RIDGE = 1e-10  # keeps J zero along directions no trial has explored yet
+_RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
+_TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
 
 
 def random_frame(dim: int, rng: np.random.Generator) -> Array:
@@ -58,182 +56,230 @@ def random_frame(dim: int, rng: np.random.Generator) -> Array:
     return frame
 
 
-def simplex_probes(dim: int, count: int, scale: float, rng: np.random.Generator) -> Array:
-    """The ``count`` vertices of a randomly oriented regular simplex of radius ``scale`` around 0.
+def simplex_probes(frame: Array, count: int) -> Array:
+    """The ``count`` vertices of a regular simplex of radius 1 around 0, spanned by ``frame``.
 
-    The best-spread design for an affine fit from ``count`` points: all pairwise distances equal,
-    and the centre (θ₀) is the centroid, so a model fitted through them is second-order accurate
-    there (a central difference), unlike one fitted through θ₀ and probes on one side.
+    All pairwise distances are equal and the centroid is 0 (θ₀), the best-spread design for an
+    affine fit from ``count`` points. The first vertex is always ``frame[:, 0]``, so a learner
+    can try it before it knows how many vertices it needs.
 
     Args:
-        dim: size of θ; ``count`` may be at most ``dim + 1``.
-        count: number of vertices, at least 2.
-        scale: distance of each vertex from the centre.
-        rng: source of the random orientation (:func:`random_frame`).
+        frame: an orthonormal basis (d, d), e.g. :func:`random_frame`.
+        count: 2 to d + 1 vertices.
 
     Returns:
-        An array of shape ``(count, dim)`` whose rows sum to zero.
+        An array of shape ``(count, d)`` whose rows sum to zero and have norm 1.
     """
+    dim = frame.shape[0]
     if not 2 <= count <= dim + 1:
         raise ValueError(f"a simplex in {dim} dimensions has 2 to {dim + 1} vertices, not {count}")
-    k = count - 1  # the simplex spans k dimensions
+    k = count - 1
     vertices = np.eye(count) - 1.0 / count  # centred, in the hyperplane Σx = 0 of R^count
-    basis, _ = np.linalg.qr(vertices[:, :k])  # orthonormal basis of that hyperplane
-    local = vertices @ basis  # (count, k) coordinates
-    local *= scale / np.linalg.norm(local[0])
-    frame = random_frame(dim, rng)[:, :k]  # a random orthonormal k-frame in R^dim
-    out: Array = local @ frame.T
+    basis, _ = np.linalg.qr(vertices[:, :k])
+    local = vertices @ basis
+    local /= np.linalg.norm(local[0])
+    mirror = local[0] - np.eye(k)[0]  # the reflection that takes vertex 0 to the first axis
+    if np.linalg.norm(mirror) > 1e-12:
+        mirror /= np.linalg.norm(mirror)
+        local = local - 2.0 * np.outer(local @ mirror, mirror)
+    out: Array = local @ frame[:, :k].T
     return out
 
 
-def fit_affine(
-    thetas: Array,
-    feedback: Array,
-    centre: Array,
-    weights: Array,
-    ridge: float,
-    prior: Array | None = None,
-) -> tuple[Array, Array]:
-    """Weighted ridge least squares for r ≈ a + J (θ − θ_c).
+def nearest(gaps: Array, count: int) -> Array:
+    """Indices of the ``count`` smallest gaps, ascending, and of every gap tied with the last.
 
-    Minimises Σ_i w_i ‖r_i − a − J (θ_i − θ_c)‖² + ridge · ‖J − J₀‖²_F, J₀ the ``prior``
-    (zero by default; the intercept a is not penalised). With as many points as unknowns and
-    ridge → 0 it interpolates, like ARCHER's secant step [CE Eq. 5]; with fewer it gives the
-    least-norm J.
+    Selection by value (to ``_TIE`` relative), so that trials at equal distances (steps of exactly
+    Δ) are taken or left together, whatever the rounding.
+    """
+    order: Array = np.argsort(gaps, kind="stable")  # type: ignore[assignment]
+    if gaps.size <= count:
+        return order
+    cut = gaps[order[count - 1]] * (1 + _TIE)
+    return order[gaps[order] <= cut]
+
+
+def fit_weights(gaps: Array, sigma2: float, curvature2: float) -> Array:
+    """w_i = 1 / (σ² + c² g_i⁴): the inverse expected squared miss of the local affine model.
+
+    A trial at distance g from the centre misses the model by noise (E‖e‖² = σ², the same
+    everywhere) plus curvature (≈ c g², growing away from the centre). A trial with zero expected
+    miss (the centre itself, without noise) gets w = ∞: the fit interpolates it.
+    """
+    variance = sigma2 + curvature2 * gaps**4
+    with np.errstate(divide="ignore"):
+        weights: Array = 1.0 / variance
+    return weights
+
+
+def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]:
+    """Weighted least squares: (a, J) = argmin Σ_i w_i ‖r_i − a − J x_i‖² (x_i from the centre).
+
+    With x̄ = Σ p_i x_i, r̄ = Σ p_i r_i (p = w / Σw, or uniform over the infinite weights), J solves
+    min Σ w_i ‖(r_i − r̄) − J (x_i − x̄)‖² (least norm along unexplored directions, so few trials give
+    ARCHER's least-norm map [CE Eq. 5]) and a = r̄ − J x̄. An infinite weight makes a interpolate
+    that trial exactly.
 
     Args:
-        thetas: trials, shape ``(n, d)``.
+        x: trials minus the centre, scaled, shape ``(n, d)``.
         feedback: their outcomes, shape ``(n, m)``.
-        centre: θ_c, shape ``(d,)``.
-        weights: w_i ≥ 0, shape ``(n,)``.
-        ridge: λ ≥ 0, in feedback² per θ² units.
-        prior: J₀, shape ``(m, d)``, the map the ridge pulls towards; ``None`` for zero.
+        weights: w_i ≥ 0, possibly ``inf``, shape ``(n,)``.
 
     Returns:
-        ``(a, J)`` of shapes ``(m,)`` and ``(m, d)``.
+        ``(a, J)``, shapes ``(m,)`` and ``(m, d)``.
     """
-    n, d = thetas.shape
-    design = np.hstack([np.ones((n, 1)), thetas - centre])  # (n, 1 + d)
-    sw = np.sqrt(weights)[:, None]
-    lhs = np.vstack([sw * design, np.hstack([np.zeros((d, 1)), np.sqrt(ridge) * np.eye(d)])])
-    pull = np.zeros((d, feedback.shape[1])) if prior is None else np.sqrt(ridge) * prior.T
-    rhs = np.vstack([sw * feedback, pull])
-    coef, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
-    return coef[0], coef[1:].T
+    infinite = np.isinf(weights)
+    p = infinite / infinite.sum() if infinite.any() else weights / weights.sum()
+    x_mean, r_mean = p @ x, p @ feedback
+    finite = np.where(infinite, 0.0, weights)
+    root = np.sqrt(finite / finite.max()) if finite.max() > 0 else finite
+    coef, *_ = np.linalg.lstsq(
+        root[:, None] * (x - x_mean), root[:, None] * (feedback - r_mean), rcond=_RCOND
+    )
+    jac: Array = coef.T
+    return r_mean - jac @ x_mean, jac
 
 
-def error_model_weights(
-    gaps: Array, residuals: Array, support: NDArray[np.bool_], min_points: int
-) -> Array:
-    """Weighted-least-squares weights w_i = 1 / E‖e_i‖² under a noise + curvature error model.
+def loo_residuals(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]:
+    """Leave-one-out residuals of the weighted affine fit, e_i / (1 − h_ii), and the leverages h.
 
-    A trial at distance g from the centre misses the local linear model by noise (variance σ²,
-    the same everywhere) plus curvature (≈ c g², growing away from the centre), so
-    E‖e‖² ≈ σ² + c² g⁴. σ² and c² are fitted to the residuals of the ``support`` trials by
-    non-negative least squares. Without noise (σ = 0) the weights fall as 1/g⁴ and the nearest
-    trials decide, as ARCHER's secant step does; with noise they flatten and many shots are
-    averaged. Distances below the nearest other trial's are raised to it, so the centre does
-    not get an infinite weight. Normalised to mean 1.
-
-    Args:
-        gaps: distance of each trial from the centre, shape ``(n,)``.
-        residuals: each trial's residual from a first fit, shape ``(n, m)``.
-        support: which trials the error model is fitted to, shape ``(n,)``.
-        min_points: fewer support trials than this leave too few residual degrees of freedom;
-            the weights then assume no noise (w ∝ 1/g⁴).
+    The prediction error of each trial by the fit to all the others (exact for fixed weights:
+    h_ii is the diagonal of the weighted hat matrix, the row norms² of Q in √W [1, X] = QR).
+    Out-of-sample, so a fit through few trials cannot hide the noise by interpolating it.
     """
-    positive_gaps = gaps[gaps > 0]
-    floor = float(positive_gaps.min()) if positive_gaps.size else 1.0
-    g4 = np.maximum(gaps, floor) ** 4
-    n_support = int(support.sum())
-    if n_support >= min_points:
-        design = np.column_stack([np.ones(n_support), g4[support]])
-        (sigma2, c2), _ = nnls(design, np.sum(residuals[support] ** 2, axis=1))
-    else:  # too few residual degrees of freedom to tell noise from curvature
-        sigma2, c2 = 0.0, 1.0
-    variance = sigma2 + max(c2, 1e-12 * (sigma2 + 1.0)) * g4
-    weights: Array = 1.0 / variance
-    return weights * (weights.size / weights.sum())
+    root = np.sqrt(weights / weights.max())
+    design = root[:, None] * np.hstack([np.ones((x.shape[0], 1)), x])
+    q, r = np.linalg.qr(design)
+    keep = np.abs(np.diag(r)) > _RCOND * np.abs(np.diag(r)).max()
+    q = q[:, keep]
+    fitted = q @ (q.T @ (root[:, None] * feedback))
+    leverage = np.einsum("ij,ij->i", q, q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        loo: Array = (root[:, None] * feedback - fitted) / (root * (1.0 - leverage))[:, None]
+    return loo, leverage
 
 
-def trust_region_step(intercept: Array, jacobian: Array, target: Array, radius: float) -> Array:
-    """The least-norm Gauss–Newton step to the model's solution, cut to length ``radius``.
+def noise_model(gaps: Array, residuals: Array, parameters: int) -> tuple[float, float]:
+    """(σ̂², ĉ²) of E‖e_i‖² = σ² + c² g_i⁴, fitted to leave-one-out residuals e_i.
 
-    δ = J⁺ (r_T − a) is the smallest change of θ whose predicted outcome is the target (the
-    affine form of ARCHER's Eq. 6); if ‖δ‖ > radius it is scaled back. Should
-    δ overflow (a vanishing J), its direction is taken from J scaled to unit size instead, so the
-    step is always finite.
+    Non-negative least squares of ‖e_i‖² on (1, g_i⁴): noise misses by the same everywhere,
+    curvature by more the farther a trial is from the centre. Noise must show near the centre
+    too, so σ̂² is at most the median ‖e_i‖² of the nearer half of the trials (curvature that the
+    g⁴ law fits badly cannot pass for noise). Returns (0, 1) when there are at most p + 2
+    residuals (p = 1 + d parameters): too few to tell noise from curvature.
     """
-    with np.errstate(over="ignore", invalid="ignore"):  # checked right below
-        step: Array = np.linalg.pinv(jacobian) @ (target - intercept)
-        length = float(np.linalg.norm(step))
-    if not np.isfinite(length):
-        size = float(np.max(np.abs(jacobian)))
-        if size == 0.0:
-            return np.zeros(jacobian.shape[1])
-        step = np.linalg.pinv(jacobian / size) @ (target - intercept)  # parallel to δ
-        length = float(np.linalg.norm(step))
-        return step * (radius / length) if length > 0 else step
-    return step if length <= radius else step * (radius / length)
+    n = gaps.size
+    if n <= parameters + 2:
+        return 0.0, 1.0
+    design = np.column_stack([np.ones(n), gaps**4])
+    (sigma2, curvature2), _ = nnls(design, np.sum(residuals**2, axis=1))
+    if sigma2 + curvature2 <= 0:
+        return 0.0, 1.0
+    nearer = gaps <= np.median(gaps) * (1 + _TIE)  # by value: ties at equal distances all count
+    near = float(np.median(np.sum(residuals[nearer] ** 2, axis=1)))
+    return min(float(sigma2), near), max(float(curvature2), 1e-300)
+
+
+def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
+    """The Levenberg–Marquardt step: δ = argmin ‖F + J δ‖ subject to ‖δ‖ ≤ Δ (F = a − r_T).
+
+    With J = U S Vᵀ and b = Uᵀ F: the least-norm Gauss–Newton step δ = −V S⁻¹ b if it fits in the
+    region, else δ(λ) = −V S b / (S² + λ) with λ > 0 such that ‖δ(λ)‖ = Δ (Moré 1978; Newton's
+    method on 1/‖δ(λ)‖ − 1/Δ, which converges monotonically from λ = 0).
+
+    Returns:
+        ``(δ, clipped)``: the step and whether the Gauss–Newton step was longer than Δ.
+    """
+    u, s, vt = np.linalg.svd(jac, full_matrices=False)
+    keep = s > _RCOND * (s[0] if s.size else 0.0)
+    s, b, vt = s[keep], (u.T @ residual)[keep], vt[keep]
+    if s.size == 0 or not np.any(b):
+        return np.zeros(jac.shape[1]), False
+    coef = -b / s
+    length = float(np.linalg.norm(coef))
+    if length <= radius * (1 + _TIE):
+        return coef @ vt, False
+    lam = 0.0
+    for _ in range(50):
+        coef = -s * b / (s**2 + lam)
+        length = float(np.linalg.norm(coef))
+        if abs(length - radius) <= 1e-10 * radius:
+            break
+        slope = -np.sum(s**2 * b**2 / (s**2 + lam) ** 3) / length  # d‖δ‖/dλ
+        lam = max(lam + (length - radius) / (-slope) * (length / radius), 0.0)
+    return (coef * (radius / length)) @ vt, True
+
+
+def update_radius(radius: float, ratio: float, step: float) -> float:
+    """The trust-region radius after a step of length ‖δ‖ with ratio ρ (Conn, Gould & Toint 2000).
+
+    ρ < 0.1: Δ ← Δ / 2; 0.1 ≤ ρ < 0.7: Δ unchanged; ρ ≥ 0.7: Δ ← max(Δ, 4‖δ‖), so a step on
+    the boundary quadruples Δ and a short one leaves it. The thresholds and factors are DFO-LS's
+    defaults (η₁ = 0.1, η₂ = 0.7, γ_dec = 0.5, γ̄_inc = 4) [CFMR].
+    """
+    if ratio < 0.1:
+        return 0.5 * radius
+    if ratio < 0.7:
+        return radius
+    return max(radius, 4.0 * step)
+
+
+def noise_radius(sigma2: float, jac: Array) -> float:
+    """Δ_σ = σ̂ / ‖J‖₂: the step whose largest predicted change of the feedback equals the noise.
+
+    Below it a trial tells the noise, not the map, apart from the centre: the ratio test does
+    not shrink Δ below Δ_σ. Without noise Δ_σ = 0 (no floor).
+    """
+    size = float(np.linalg.norm(jac, 2))
+    return float(np.sqrt(sigma2)) / size if size > 0 else 0.0
+
+
+def least_explored(x: Array, radius: float) -> Array | None:
+    """The unit direction the trials within 2Δ of the centre explore least, or ``None``.
+
+    ``x``: trials relative to the centre (scaled). The local trials span every direction when
+    their displacement matrix has d singular values of at least Δ / 2; otherwise the right singular
+    vector of the smallest one (a direction no local trial has gone far along) is returned.
+    """
+    d = x.shape[1]
+    local = x[np.linalg.norm(x, axis=1) <= 2.0 * radius * (1 + _TIE)]
+    padded = np.vstack([local, np.zeros((max(d - local.shape[0], 0), d))])
+    _, s, vt = np.linalg.svd(padded)
+    if s[d - 1] >= 0.5 * radius * (1 - _TIE):
+        return None
+    direction: Array = vt[d - 1]
+    return direction
 
 
 @dataclass(frozen=True)
 class RobustARCHERConfig:
-    """Robust ARCHER's hyper-parameters ([ours], chosen from the runs in the README's Benchmark).
+    """Robust ARCHER's one hyper-parameter.
 
     Attributes:
-        probe_scale: radius of the warm-up simplex around θ₀, θ units (m/s); the common
-            exploration scale s₀ = 0.5 of the benchmark (``archer.benchmark.peers``).
-        trust_radius: initial trust radius Δ₀, θ units.
-        trust_bounds: (Δ_min, Δ_max); Δ_max caps every step, so no shot is ever absurd, and
-            Δ_min keeps noise from freezing the learner.
-        shrink_below: halve Δ when the actual reduction of the distance is below this fraction
-            of the predicted one (the trust-region ratio test, Conn, Gould & Toint: 0.25).
-        grow_above: double Δ when it is above this fraction and the step was cut (0.75).
-        support: K, the fit's bandwidth is the distance from θ_c to its K-th nearest trial;
-            10 averages observation noise, and costs nothing without noise (the nearest trials
-            dominate once the learner converges).
-        ridge: λ of the fit, pulling J towards its previous estimate (feedback² per θ²);
-            it keeps J stable when converged shots cluster within the noise. The first fit
-            has no previous estimate and uses a negligible λ = 1e-10 towards zero instead.
-        min_conditioning: σ_min / σ_max of J under which the model counts as ill-posed.
+        scale: s, the length in θ of the first probes and the first trust radius: a positive
+            number, one per component of θ, or ``None`` for DFO-LS's default
+            0.1·max(‖θ₀‖∞, 1) [CFMR]. Every other length in θ is a multiple of it.
     """
 
-    probe_scale: float = 0.5
-    trust_radius: float = 2.0
-    trust_bounds: tuple[float, float] = (0.05, 4.0)
-    shrink_below: float = 0.25
-    grow_above: float = 0.75
-    support: int = 10
-    ridge: float = 1e-2
-    min_conditioning: float = 0.33
+    scale: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        positive(self.probe_scale, "probe_scale")
-        positive(self.trust_radius, "trust_radius")
-        low, high = self.trust_bounds
-        positive(low, "trust_bounds[0]")
-        if not low <= self.trust_radius <= high:
-            raise ValueError(
-                f"trust_bounds must be (low, high) with low <= trust_radius <= high, "
-                f"got {self.trust_bounds} and trust_radius={self.trust_radius}"
-            )
-        if not 0 < self.shrink_below < self.grow_above:
-            raise ValueError(
-                f"need 0 < shrink_below < grow_above, got {self.shrink_below}, {self.grow_above}"
-            )
-        at_least(self.support, 2, "support")
-        positive(self.ridge, "ridge", allow_zero=True)
-        positive(self.min_conditioning, "min_conditioning")
+        if self.scale is None:
+            return
+        values = np.atleast_1d(np.asarray(self.scale, dtype=float))
+        if values.ndim != 1 or values.size == 0:
+            raise ValueError(f"scale must be a number or a vector, got {self.scale!r}")
+        if not np.all(np.isfinite(values)) or np.any(values <= 0):
+            raise ValueError(f"scale must be finite and positive, got {brief(values)}")
+        if not isinstance(self.scale, int | float):
+            object.__setattr__(self, "scale", tuple(float(v) for v in values))
 
 
 class RobustARCHER(Learner):
-    """ARCHER with a simplex warm-up, a noise-aware local fit, a geometry check and a trust region.
-
-    Same contract and feedback as :class:`~archer.learners.archer.ARCHER`.
+    """ARCHER's regression in a scale-free Levenberg–Marquardt trust region (module docstring).
 
     Example:
-        >>> learner = RobustARCHER(theta0=[4.0, 0.3, 2.2], seed=0)
+        >>> learner = RobustARCHER(theta0=[4.0, 0.3, 2.2], seed=0)   # target r_T = 0
         >>> theta = learner.ask(); learner.tell(theta, [0.1, -0.2])
     """
 
@@ -243,154 +289,222 @@ class RobustARCHER(Learner):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.radius = self.config.trust_radius
+        self.scale = self._scale()
+        self.radius = 1.0  # Δ, in units of the scale
         self.centre = 0  # index of the trial the model is centred on
+        self.sigma2 = 0.0  # σ̂², the estimated E‖noise‖² of one feedback
+        self._frame: Array | None = None
         self._probes: Array | None = None
-        self._jacobian: Array | None = None  # the last fitted J, the ridge's prior
-        self._prediction: list[float] | None = None  # [‖a − r_T‖, ‖predicted − r_T‖, clipped]
-        self._fits: dict[Any, tuple[Array, Array]] = {}  # cache of derived fits, not state
+        self._pending: dict[str, Any] | None = None  # what the last ask proposed, and why
+        self._geometry_due = False
+        self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
+        self._cache: tuple[Array, Array] | None = None
+
+    def _scale(self) -> Array:
+        d, scale = self.theta0.size, self.config.scale
+        if scale is None:
+            return np.full(d, 0.1 * max(float(np.max(np.abs(self.theta0))), 1.0))
+        if np.size(scale) not in (1, d):
+            raise ValueError(f"scale has {np.size(scale)} components but theta0 has {d}")
+        return np.broadcast_to(np.asarray(scale, dtype=float), (d,)).copy()
 
     @property
     def recommendation(self) -> Array:
         """The θ the learner currently believes best (the model's centre), or θ₀."""
         return self._thetas[self.centre].copy() if self._thetas else self.theta0.copy()
 
+    @property
+    def stationary(self) -> bool:
+        """Whether the centre is a stationary point of ‖r − r_T‖² that misses the target.
+
+        True when the model's gradient Jᵀ F is below 10⁻⁶ ‖J‖ ‖F‖ (F = a − r_T at the centre,
+        scale-free): the remaining miss is orthogonal to every change θ can make.
+        """
+        if self._probes is None or self.n_told <= len(self._probes):
+            return False
+        a, jac, _ = self._model(self.centre)
+        assert self.target is not None
+        residual = a - self.target
+        size = np.linalg.norm(jac, 2) * np.linalg.norm(residual)
+        return bool(size > 0 and np.linalg.norm(jac.T @ residual) <= 1e-6 * size)
+
     # ------------------------------------------------------------------ ask
     def _propose(self) -> Array:
-        n = self.n_told
+        if self._frame is None:
+            self._frame = random_frame(self.theta0.size, self.rng)
+        if self._probes is None and self.target is not None:
+            self._probes = simplex_probes(self._frame, self._warmup_size())
         warmup = self._warmup_size()
-        if n < warmup:  # 1. a regular simplex around θ₀
-            if self._probes is None:
-                self._probes = simplex_probes(
-                    self.theta0.size, warmup, self.config.probe_scale, self.rng
-                )
-            return self.theta0 + self._probes[n]
+        asked = self.n_told + len(self._failures)
+        if asked < warmup or self.n_told < 2:  # 1. the simplex around θ₀, halved per round
+            rounds, vertex = divmod(asked, warmup)
+            if self._probes is None:  # the very first trial, before the feedback's size is known
+                return self._theta(self.theta0 / self.scale + 0.5**rounds * self._frame[:, 0])
+            return self._theta(self.theta0 / self.scale + 0.5**rounds * self._probes[vertex])
+        x = self._x()
+        x_c = x[self.centre]
+        a, jac, _ = self._model(self.centre)  # 2. the fit
         assert self.target is not None
-        a, jac = self._fit()  # 2. the local, noise-aware fit
-        self._jacobian = jac
-        theta_c = self._thetas[self.centre]
-        probe = self._ill_posed_direction(jac)  # 3. geometry check
-        if probe is not None:
-            self._count("geometry_probes")
-            self._prediction = None
-            return theta_c + self.config.probe_scale * probe
-        step = trust_region_step(a, jac, self.target, self.radius)  # 4. trust region
-        clipped = bool(np.linalg.norm(step) >= self.radius * (1 - 1e-12))
-        if clipped:
-            self._count("step_clipped")
-        predicted = a + jac @ step
-        self._prediction = [
-            float(np.linalg.norm(a - self.target)),
-            float(np.linalg.norm(predicted - self.target)),
-            float(clipped),
-        ]
-        return theta_c + step
+        residual = a - self.target
+        step, clipped = lm_step(residual, jac, self.radius)  # 3. the step
+        if self._geometry_due or clipped:  # 5. a probe along the least-explored direction
+            self._geometry_due = False
+            direction = least_explored(x - x_c, self.radius)
+            if direction is not None:
+                self._count("geometry_steps")
+                return self._theta(x_c + self.radius * direction)
+        after = residual + jac @ step
+        theta = self._theta(x_c + step)
+        self._pending = {
+            "theta": theta,
+            "before": float(residual @ residual),
+            "predicted": float(after @ after),
+            "step": float(np.linalg.norm(step)),
+        }
+        return theta
 
     def _warmup_size(self) -> int:
-        """m + 1 simplex vertices (3 for the 2-D archery feedback), at most d + 1."""
-        m = 2 if self.target is None else self.target.size
-        return min(m, self.theta0.size) + 1
+        """min(m, d) + 1 probes (d + 1 while the feedback's size m is still unknown)."""
+        d = self.theta0.size
+        return d + 1 if self.target is None else min(self.target.size, d) + 1
 
-    def _fit(self, centre: int | None = None) -> tuple[Array, Array]:
-        """Fit r ≈ a + J (θ − θ_c) around trial ``centre`` (default the current centre).
+    def _x(self) -> Array:
+        return self._arrays()[0]
 
-        Two passes: the K nearest trials with equal weights, then all trials weighted by
-        :func:`error_model_weights` from that fit's residuals. The result depends only on the
-        trials, the centre and the prior J, so it is cached for the next ask.
-        """
-        index = self.centre if centre is None else centre
-        key = (index, self.n_told, None if self._jacobian is None else self._jacobian.tobytes())
-        if key in self._fits:
-            return self._fits[key]
-        thetas, feedback = np.array(self._thetas), np.array(self._feedback)
-        theta_c = thetas[index]
-        gaps = np.linalg.norm(thetas - theta_c, axis=1)
-        ridge = self.config.ridge if self._jacobian is not None else _UNEXPLORED_RIDGE
-        k = min(self.config.support, len(gaps))
-        nearest = (gaps <= np.partition(gaps, k - 1)[k - 1]).astype(float)
-        a, jac = fit_affine(thetas, feedback, theta_c, nearest, ridge, self._jacobian)
-        residuals = feedback - a - (thetas - theta_c) @ jac.T
-        # the error model needs residual degrees of freedom beyond the 1 + d unknowns
-        weights = error_model_weights(gaps, residuals, nearest > 0, thetas.shape[1] + 4)
-        fit = fit_affine(thetas, feedback, theta_c, weights, ridge, self._jacobian)
-        self._fits = {k: v for k, v in self._fits.items() if k[1] == self.n_told}
-        self._fits[key] = fit
+    def _arrays(self) -> tuple[Array, Array]:
+        """Every told θ in scaled units (n, d) and its feedback (n, m); cached per trial count."""
+        if self._cache is None or self._cache[0].shape[0] != self.n_told:
+            self._cache = (np.array(self._thetas) / self.scale, np.array(self._feedback))
+        return self._cache
+
+    def _theta(self, x: Array) -> Array:
+        """θ = s ⊙ x, back from scaled units."""
+        out: Array = self.scale * x
+        return out
+
+    def _model(self, centre: int) -> tuple[Array, Array, float]:
+        """(a, J, σ̂²) of the fit centred on trial ``centre`` with the noise read there."""
+        noise = self._noise(centre)
+        a, jac = self._fit(centre, noise)
+        return a, jac, noise[0]
+
+    def _local(self, centre: int) -> tuple[Array, Array, Array]:
+        """The 5(d + 1) trials nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
+        x_all, feedback_all = self._arrays()
+        x = x_all - x_all[centre]
+        gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
+        order = nearest(gaps, 5 * (x.shape[1] + 1))
+        return x[order], feedback_all[order], gaps[order]
+
+    def _noise(self, centre: int) -> tuple[float, float]:
+        """(σ̂², ĉ²) read around trial ``centre``: :func:`noise_model` of the leave-one-out
+        residuals (:func:`loo_residuals`) of its 2(d + 1) nearest trials under the noise-free
+        weights 1/g⁴ (g raised to the nearest other trial's, so that the centre's is finite).
+        Cached per (centre, trials told)."""
+        key = ("noise", centre, self.n_told)
+        if key not in self._fits:
+            x, feedback, gaps = self._local(centre)
+            d = x.shape[1]
+            k = nearest(gaps, 2 * (d + 1)).size
+            loo, leverage = loo_residuals(x[:k], feedback[:k], np.ones(k))
+            usable = np.flatnonzero((leverage < 0.99) & np.isfinite(loo).all(axis=1))
+            self._store(key, noise_model(gaps[usable], loo[usable], d + 1))
+        noise: tuple[float, float] = self._fits[key]
+        return noise
+
+    def _fit(self, centre: int, noise: tuple[float, float]) -> tuple[Array, Array]:
+        """(a, J) of :func:`fit_affine` around trial ``centre`` with the weights of
+        :func:`fit_weights` for the noise model ``noise``; cached."""
+        key = ("fit", centre, self.n_told, noise)
+        if key not in self._fits:
+            x, feedback, gaps = self._local(centre)
+            self._store(key, fit_affine(x, feedback, fit_weights(gaps, *noise)))
+        fit: tuple[Array, Array] = self._fits[key]
         return fit
 
-    def _ill_posed_direction(self, jac: Array) -> Array | None:
-        """An unexplored unit θ-direction to probe if the fitted map is ill-posed, else ``None``.
-
-        Ill-posed: σ_min / σ_max of J is below ``min_conditioning``. Few trials span only a
-        plane of θ, and a plane that nearly contains the direction the
-        feedback is blind to gives exactly this; the cure is a probe along the direction the
-        trials have explored least. Once every direction is explored, no more probes.
-        """
-        sv = np.linalg.svd(jac, compute_uv=False)
-        if sv[0] <= 0 or sv[-1] / sv[0] >= self.config.min_conditioning:
-            return None
-        spread = np.array(self._thetas) - self._thetas[self.centre]
-        direction: Array = np.linalg.svd(spread)[2][-1]  # the least-explored direction
-        if np.max(np.abs(spread @ direction)) >= 0.5 * self.config.probe_scale:
-            return None
-        return direction
+    def _store(self, key: tuple[Any, ...], value: Any) -> None:
+        self._fits = {k: v for k, v in self._fits.items() if k[2] == self.n_told}
+        self._fits[key] = value
 
     # ------------------------------------------------------------------ tell
     def _observe(self, theta: Array, feedback: Array) -> None:
-        if self.n_told <= self._warmup_size():
-            self.centre = int(np.argmin(self._distances))
+        assert self.target is not None
+        pending, self._pending = self._pending, None
+        if self.n_told < 2:
             return
-        if self._prediction is not None:
-            self._update_radius(feedback)
         self._update_centre()
-
-    def _update_radius(self, feedback: Array) -> None:
-        """The trust-region ratio test (Conn, Gould & Toint 2000, Alg. 6.1.1).
-
-        ρ = actual / predicted reduction of the distance to the target, the "before" being the
-        model's fitted value at the centre. ρ < ``shrink_below``: halve Δ; ρ > ``grow_above``
-        with the step on the boundary: double Δ; Δ stays within ``trust_bounds``.
-        """
-        assert self._prediction is not None and self.target is not None
-        before, predicted, clipped = self._prediction
-        self._prediction = None
-        actual = before - float(np.linalg.norm(feedback - self.target))
-        ratio = actual / (before - predicted) if before > predicted else -np.inf
-        low, high = self.config.trust_bounds
-        if ratio < self.config.shrink_below:
-            self.radius = max(self.radius / 2, low)
-            self._count("trust_shrink")
-        elif ratio > self.config.grow_above and clipped:
-            self.radius = min(2 * self.radius, high)
-            self._count("trust_grow")
+        _, _, self.sigma2 = self._model(self.centre)
+        if pending is None or not np.array_equal(theta, pending["theta"]):
+            return  # a probe, or a θ the learner did not propose: no ratio test
+        before, predicted = pending["before"], pending["predicted"]
+        miss = feedback - self.target
+        gain = before - predicted  # ≤ 0: the model sees no way down (a stationary point)
+        ratio = (before - (float(miss @ miss) - self.sigma2)) / gain if gain > 0 else -np.inf
+        x = self._x()
+        if ratio < 0.1 and least_explored(x - x[self.centre], self.radius) is not None:
+            self._geometry_due = True  # 5. blame the geometry before the radius
+            return
+        new_radius = update_radius(self.radius, ratio, pending["step"])
+        if new_radius < self.radius:  # 4. not below the noise
+            floor = noise_radius(self.sigma2, self._model(self.centre)[1])
+            if new_radius < floor:
+                self._count("noise_limited")
+                new_radius = min(self.radius, floor)
+        if new_radius != self.radius:
+            self._count("trust_shrink" if new_radius < self.radius else "trust_grow")
+        self.radius = new_radius
 
     def _update_centre(self) -> None:
-        """5. Move the centre to the newest trial only if the refitted model says it is closer.
+        """The centre: of the current centre, the newest trial and the best one, the trial whose
+        fit is closest to the target.
 
-        The comparison uses each model's intercept (the fitted outcome at its centre), which
-        averages the neighbouring shots, so one lucky noisy shot does not capture the centre.
+        Each candidate is judged by its fit's intercept a (the model's value there), all with the
+        noise read around the current centre: without noise that is the trial's own feedback, so
+        the centre is the best trial; with noise it averages the neighbours, so one lucky shot
+        does not capture the centre.
         """
         assert self.target is not None
-        newest = self.n_told - 1
-        a_old, _ = self._fit()
-        a_new, _ = self._fit(centre=newest)  # cached: the next ask's fit if the centre moves
-        if np.linalg.norm(a_new - self.target) < np.linalg.norm(a_old - self.target):
-            self.centre = newest
-        else:
+        candidates = dict.fromkeys([self.centre, self.n_told - 1, int(np.argmin(self._distances))])
+        noise = self._noise(self.centre)  # one noise level for every candidate
+        misses = {
+            i: float(np.linalg.norm(self._fit(i, noise)[0] - self.target)) for i in candidates
+        }
+        best = min(misses, key=lambda i: (misses[i], i))
+        if best != self.n_told - 1 and self.n_told - 1 != self.centre:
             self._count("centre_kept")
+        self.centre = best
+
+    def _observe_failure(self, theta: Array) -> None:
+        """6. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre)."""
+        self._pending = None
+        if not self._thetas:
+            return
+        gap = float(np.linalg.norm((theta - self._thetas[self.centre]) / self.scale))
+        self.radius = 0.5 * min(self.radius, gap) if gap > 0 else 0.5 * self.radius
 
     # ------------------------------------------------------------------ state
     def _extra_state(self) -> dict[str, Any]:
+        pending = None
+        if self._pending is not None:
+            pending = {**self._pending, "theta": self._pending["theta"].tolist()}
         return {
             "radius": self.radius,
             "centre": self.centre,
-            "probes": None if self._probes is None else self._probes.tolist(),
-            "jacobian": None if self._jacobian is None else self._jacobian.tolist(),
-            "prediction": self._prediction,
+            "sigma2": self.sigma2,
+            "frame": None if self._frame is None else self._frame.tolist(),
+            "pending": pending,
+            "geometry_due": self._geometry_due,
         }
 
     def _load_extra_state(self, extra: dict[str, Any]) -> None:
         self.radius = float(extra["radius"])
         self.centre = int(extra["centre"])
-        self._probes = None if extra["probes"] is None else np.array(extra["probes"], dtype=float)
-        self._jacobian = None if extra["jacobian"] is None else np.array(extra["jacobian"])
-        self._prediction = extra["prediction"]
+        self.sigma2 = float(extra["sigma2"])
+        self._frame = None if extra["frame"] is None else np.array(extra["frame"], dtype=float)
+        if self._frame is not None and self.target is not None:
+            self._probes = simplex_probes(self._frame, self._warmup_size())
+        pending = extra["pending"]
+        if pending is not None:
+            pending = {**pending, "theta": np.array(pending["theta"], dtype=float)}
+        self._pending = pending
+        self._geometry_due = bool(extra["geometry_due"])
