@@ -18,6 +18,7 @@ from rich.table import Table
 
 from archer._validation import short
 from archer.cli._common import OneLineErrors
+from archer.learners.registry import learner_names
 from archer.results.journal import Session, session_path
 
 session_app = typer.Typer(
@@ -84,7 +85,11 @@ def start(
     name: str = typer.Argument(
         ..., metavar="NAME", help="Session name (or path); the journal is NAME.archer.db."
     ),
-    learner: str = typer.Option("archer", "--learner", help="archer or power."),
+    learner: str = typer.Option(
+        "robust_archer",
+        "--learner",
+        help="A learner of the registry: " + ", ".join(learner_names()) + ".",
+    ),
     theta0: str | None = typer.Option(
         None, "--theta0", help="Start parameters, e.g. '4,0.3,2.2' [default: the archery θ₀]."
     ),
