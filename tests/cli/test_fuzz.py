@@ -107,6 +107,13 @@ def test_sweep_and_export_arguments(template, tmp_path, out, store, jobs):
     )
 
 
+@pytest.mark.parametrize("out", ["u.archer.db", "missing/x.csv", "sub"])
+def test_a_sweep_whose_csv_would_be_refused_runs_nothing(template, tmp_path, out):
+    """The CSV target is checked before the run (found by the fuzz test above)."""
+    args = ["sweep", "ex.toml", "--store", "g.sqlite", "--csv", out, "-j", "1"]
+    _check(template, tmp_path, [*args, "--backend", "sequential"])
+
+
 @SETTINGS
 @given(x=NUMBERS, y=NUMBERS, trial=NUMBERS, out=PATHS)
 def test_session_record_and_export_arguments(template, tmp_path, x, y, trial, out):

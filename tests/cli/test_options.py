@@ -6,7 +6,7 @@ import pytest
 
 from archer import ARCHER, PoWER, Session, run_session
 from archer.cli import main
-from archer.learners.robust import RobustARCHER, RobustARCHERConfig
+from archer.learners import PoWERConfig
 from archer.runs.sweep import sweep
 from archer.tasks import make_task
 
@@ -58,11 +58,11 @@ def test_numeric_text_is_a_number_and_tuples_convert():
 
     learner = ARCHER(THETA0, seed=0, warmup_std="0.5", n_best="4")
     assert learner.config.warmup_std == 0.5 and learner.config.n_best == 4
-    config = make_config(RobustARCHERConfig, {"trust_bounds": "0.1, 3"})
-    assert config.trust_bounds == (0.1, 3.0)
-    assert make_config(RobustARCHERConfig, {"trust_bounds": [0.1, 3]}).trust_bounds == (0.1, 3.0)
-    with pytest.raises(TypeError, match=r"trust_bounds must have 2 values"):
-        RobustARCHER(THETA0, trust_bounds=[0.1, 2, 3])
+    config = make_config(PoWERConfig, {"variance_clip": "0.1, 3"})
+    assert config.variance_clip == (0.1, 3.0)
+    assert make_config(PoWERConfig, {"variance_clip": [0.1, 3]}).variance_clip == (0.1, 3.0)
+    with pytest.raises(TypeError, match=r"variance_clip must have 2 values"):
+        PoWER(THETA0, variance_clip=[0.1, 2, 3])
 
 
 def test_an_unknown_field_lists_the_valid_ones():
@@ -78,6 +78,8 @@ def test_session_option_text_is_typed(tmp_path, capsys):
         "a",
         "--dir",
         str(tmp_path),
+        "--learner",
+        "archer",
         "--option",
         "tie_break=false",
         "--option",
@@ -90,10 +92,28 @@ def test_session_option_text_is_typed(tmp_path, capsys):
         assert s.config["options"]["tie_break"] is False
         assert s.config["options"]["warmup_std"] == 0.25
     code, err = _cli(
-        capsys, "session", "start", "b", "--dir", str(tmp_path), "--option", "tie_break=no"
+        capsys,
+        "session",
+        "start",
+        "b",
+        "--dir",
+        str(tmp_path),
+        "--learner",
+        "archer",
+        "--option",
+        "tie_break=no",
     )
     assert code == 1 and "ARCHERConfig.tie_break must be a boolean (true or false), got 'no'" in err
-    code, err = _cli(capsys, "session", "start", "c", "--dir", str(tmp_path), "--option", "foo=1")
+    code, err = _cli(
+        capsys,
+        "session",
+        "start",
+        "c",
+        "--dir",
+        str(tmp_path),
+        "--learner=archer",
+        "--option=foo=1",
+    )
     assert code == 1 and "valid fields: n_best, warmup" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.archer.db"]
 

@@ -28,7 +28,7 @@ def register(app: typer.Typer) -> None:
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     ) -> None:
         """Run every session of a study's grid that its store does not hold yet."""
-        from archer.results.export import export_store_csv, refuse_same_file
+        from archer.results.export import check_output, export_store_csv, refuse_same_file
         from archer.results.store import open_results
         from archer.runs.grid import read_config
         from archer.runs.sweep import default_store
@@ -38,6 +38,7 @@ def register(app: typer.Typer) -> None:
         if csv is not None:
             refuse_same_file(csv, path)
             refuse_same_file(csv, config)
+            check_output(csv)  # before the run: a refused export must not follow a changed store
         outcome = run_study(
             data,
             path,

@@ -65,6 +65,21 @@ def refuse_database(path: Path) -> None:
         )
 
 
+def check_output(path: str | Path) -> None:
+    """Refuse, before any work, an output that :func:`atomic_write` could not write.
+
+    Raises:
+        StoreError: ``path`` is an SQLite database (see :func:`refuse_database`).
+        OSError: ``path`` is a folder, or its folder does not exist (naming ``path``).
+    """
+    path = Path(path)
+    refuse_database(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"cannot write {str(path)!r}: it is a folder")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"cannot write {str(path)!r}: no folder {str(path.parent)!r}")
+
+
 def trial_header(d: int, m: int, cells: Sequence[str] = (), extra: Sequence[str] = ()) -> list[str]:
     """The CSV header of the one convention (module docstring)."""
     return [
