@@ -361,8 +361,8 @@ class Session:
         θ again (it must be the stored one, bit for bit)."""
         state = {
             **pending.state,
-            "thetas": [self._load(r[1], f"the theta of trial {r[0]}") for r in rows],
-            "feedback": [self._load(r[2], f"the feedback of trial {r[0]}") for r in rows],
+            "thetas": self._column(rows, 1, "theta"),
+            "feedback": self._column(rows, 2, "feedback"),
         }
         cls = learner_class(state["learner"], self.config.get("learner_class"))
         try:
@@ -411,15 +411,27 @@ class Session:
         except sqlite3.Error as exc:
             raise _journal_error(exc, self.path) from exc
 
+    def _column(self, rows: list[tuple[int, str, str, str]], index: int, what: str) -> list[Any]:
+        """One JSON column of the rows, parsed in one go (a damaged row is then named)."""
+        try:
+            values: list[Any] = json.loads("[" + ",".join(str(r[index]) for r in rows) + "]")
+        except (TypeError, ValueError):
+            values = [self._load(r[index], f"the {what} of trial {r[0]}") for r in rows]
+        if len(values) != len(rows):  # a text that holds two values, "1], [2"
+            raise JournalError(f"{self.path} is damaged: a {what} holds more than one value")
+        return values
+
     def _recorded(self) -> list[Trial]:
         target = self._pending().state.get("target") or self.config.get("target")
+        rows = self._rows()
         out = []
-        for number, theta, feedback, recorded_at in self._rows():
-            fb = np.array(self._load(feedback, f"the feedback of trial {number}"), dtype=float)
+        for row, theta, feedback in zip(
+            rows, self._column(rows, 1, "theta"), self._column(rows, 2, "feedback"), strict=True
+        ):
+            fb = np.array(feedback, dtype=float)
             goal = np.zeros_like(fb) if target is None else np.asarray(target, dtype=float)
             distance = float(np.linalg.norm(fb - goal))
-            th = np.array(self._load(theta, f"the theta of trial {number}"), dtype=float)
-            out.append(Trial(int(number), th, fb, distance, recorded_at))
+            out.append(Trial(int(row[0]), np.array(theta, dtype=float), fb, distance, row[3]))
         return out
 
     @contextmanager
@@ -442,18 +454,13 @@ class Session:
     def _check_consistency(self) -> None:
         """Trials 1..n recorded in order, one pending trial n + 1 holding the one state, and
         the pending digest is that of the recorded rows (a changed trial is refused)."""
-        try:
-            rows = self._conn.execute(
-                "SELECT trial, feedback IS NULL, state IS NULL FROM trials ORDER BY trial"
-            ).fetchall()
-        except sqlite3.Error as exc:
-            raise _journal_error(exc, self.path) from exc
-        last = len(rows) - 1
-        ok = [int(r[0]) for r in rows] == list(range(1, len(rows) + 1)) and all(
-            bool(fb_null) == (not state_null) == (i == last)
-            for i, (_, fb_null, state_null) in enumerate(rows)
+        shape = self._one(
+            "SELECT count(*), min(trial), max(trial), sum(feedback IS NULL), "
+            "sum(state IS NOT NULL), max(CASE WHEN feedback IS NULL AND state IS NOT NULL "
+            "THEN trial END) FROM trials"
         )
-        if not ok:
+        count = shape[0]  # (n + 1, 1, n + 1, one pending, one state, the pending is the last)
+        if count < 1 or tuple(shape) != (count, 1, count, 1, 1, count):
             raise JournalError(
                 f"{self.path} is inconsistent: its trials are not 1..n recorded and one pending"
             )
