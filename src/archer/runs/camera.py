@@ -5,6 +5,9 @@ it there; the learner never sees the simulator's numbers. Each shot: ``θ = lear
 true hit (hidden) → photo (:func:`archer.vision.render.render`, random lighting and noise) →
 :func:`archer.vision.detect.detect` → ``learner.tell(θ, detected hit)``.
 
+The camera is the rig's, on a levelled mount, so its roll is declared to the detector
+(``DetectorConfig(roll_deg=...)``).
+
 When the photo gives no hit (the arrow off the face or the boss, no arrow found, several
 candidates, or a detection below the confidence threshold) the shot still counts as a trial (it
 cost an arrow), but no hit is made up: the learner is told the trial failed
@@ -153,6 +156,7 @@ def run_camera_session(
         face_diameter=scene.face_diameter,
         tip_diameter=scene.tip_diameter,
         max_radius=scene.boss_size / 2,
+        roll_deg=camera.roll_deg,  # the rig's camera mount is levelled: its roll is declared
     )
     rng = as_rng(seed)
     out_dir = None if image_dir is None else Path(image_dir)
