@@ -20,7 +20,16 @@ THETA0 = np.array([4.0, 0.3, 2.2])
 
 
 def test_every_shipped_learner_builds_under_its_own_name():
-    shipped = ["archer", "robust_archer", "power", "cma_es", "dfols", "pibb", "random_search"]
+    shipped = [
+        "archer",
+        "robust_archer",
+        "power",
+        "cma_es",
+        "dfols",
+        "pibb",
+        "random_search",
+        "least_squares",
+    ]
     assert learner_names()[: len(shipped)] == shipped
     for name in shipped:
         learner = make_learner(name, THETA0, seed=0)

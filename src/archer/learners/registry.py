@@ -26,6 +26,7 @@ from archer._validation import SeedLike, lookup, new_name
 from archer.learners.archer import ARCHER
 from archer.learners.base import Learner
 from archer.learners.peers import CMAES, DFOLS
+from archer.learners.peers.least_squares import LeastSquares
 from archer.learners.pibb import PIBB
 from archer.learners.power import PoWER
 from archer.learners.random_search import RandomSearch
@@ -182,12 +183,17 @@ def import_class(path: str) -> type[Learner]:
 
 for _cls, _description, _requires in (
     (ARCHER, "ARCHER, the paper's rule [CE §3.2], with a tie-break", None),
-    (RobustARCHER, "ARCHER with a simplex warm-up, noise-aware fit and trust region", None),
+    (
+        RobustARCHER,
+        "recommended: ARCHER's regression in a scale-free, noise-aware trust region",
+        None,
+    ),
     (PoWER, "PoWER, EM policy search on exp(−distance) [CE §3.1]", None),
     (CMAES, "CMA-ES (pycma) on exp(−distance)", ("cma", "peers")),
     (DFOLS, "DFO-LS, derivative-free Gauss–Newton on the feedback vector", ("dfols", "dfols")),
     (PIBB, "PI-BB, black-box path-integral policy improvement", None),
     (RandomSearch, "random search around the best trial", None),
+    (LeastSquares, "scipy.optimize.least_squares, 2-point finite differences", None),
 ):
     register_learner(_cls.name, _cls, description=_description, requires=_requires)
 register_learner(

@@ -107,7 +107,7 @@ def fit_weights(gaps: Array, sigma2: float, curvature2: float) -> Array:
     miss (the centre itself, without noise) gets w = ∞: the fit interpolates it.
     """
     variance = sigma2 + curvature2 * gaps**4
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # w = ∞ is meant: fit_affine takes it
         weights: Array = 1.0 / variance
     return weights
 

@@ -173,3 +173,61 @@ for _name, _build, _description, _options in (
     ),
 ):
     register_task(_name, _build, description=_description, **_options)
+
+
+def general_builder(make: Callable[[], Task]) -> TaskBuilder:
+    """``build(seed, **noise)`` for a general task (:mod:`archer.tasks.general`): the task,
+    wrapped in the noise levels of :func:`~archer.tasks.noise.with_noise`."""
+
+    def build(seed: SeedLike = None, **noise: Any) -> Task:
+        return with_noise(make(), seed, **noise)
+
+    return build
+
+
+def _general() -> None:
+    """The general tasks of the ``general`` study (docs/benchmark.md, "Beyond archery")."""
+    from functools import partial
+
+    from archer.tasks import general as g
+
+    tasks: list[tuple[str, Callable[[], Task], str, dict[str, Any]]] = [
+        ("arm3", partial(g.planar_arm, 3), "planar 3-link arm reaching a point, 5 mm", {}),
+        ("arm5", partial(g.planar_arm, 5), "planar 5-link arm", {}),
+        ("arm7", partial(g.planar_arm, 7), "planar 7-link arm", {}),
+        ("arm_spatial", g.spatial_arm, "spatial arm: base yaw + 3 pitch joints, (x, y, z)", {}),
+        ("bounce", g.bounce_throw, "a ball bounced once into a cup, 2 cm", {}),
+        ("map6x3", partial(g.smooth_map, 6, 3), "smooth map R^6 -> R^3", {}),
+        ("map4x4", partial(g.smooth_map, 4, 4), "smooth map R^4 -> R^4", {}),
+        ("map3x6", partial(g.smooth_map, 3, 6), "smooth map R^3 -> R^6, residual > 0", {}),
+        (
+            "map4x4_scaled",
+            partial(g.smooth_map, 4, 4, scales=(1e3, 1.0, 1e-3, 10.0)),
+            "R^4 -> R^4 with theta scaled by 1e3, 1, 1e-3, 10",
+            {},
+        ),
+        (
+            "arm3_obs",
+            partial(g.planar_arm, 3),
+            "planar 3-link arm, 3 mm observation noise",
+            {"observation_std": 0.003},
+        ),
+        (
+            "arm5_ctrl",
+            partial(g.planar_arm, 5),
+            "planar 5-link arm, 0.01 rad execution noise",
+            {"control_std": 0.01},
+        ),
+        (
+            "map6x3_obs",
+            partial(g.smooth_map, 6, 3),
+            "R^6 -> R^3, observation noise 0.01",
+            {"observation_std": 0.01},
+        ),
+    ]
+    tasks += [(name, partial(g.mgh, name), "Moré–Garbow–Hillstrom", {}) for name in g.PROBLEMS]
+    for name, make, description, options in tasks:
+        register_task(name, general_builder(make), description=description, **options)
+
+
+_general()

@@ -1,0 +1,94 @@
+"""The general tasks: shapes, known solutions, f_L, success radii, noise, finite feedback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from archer.tasks.general import PROBLEMS, bounce_throw, mgh, planar_arm, smooth_map, spatial_arm
+from archer.tasks.general.arms import planar_tip
+from archer.tasks.noise import NoiseWrapper, core_task, noiseless_outcome
+from archer.tasks.presets import make_task, task_names
+
+GENERAL = [n for n in task_names() if n.startswith(("arm", "map", "mgh_", "bounce"))]
+
+
+def test_at_least_twelve_general_tasks_that_are_not_archery():
+    assert len([n for n in GENERAL if not n.startswith("mgh_")]) >= 12
+    assert len([n for n in GENERAL if n.startswith("mgh_")]) >= 12
+
+
+@pytest.mark.parametrize("name", GENERAL)
+def test_every_general_preset_evaluates_one_and_many(name):
+    task = make_task(name, 0)
+    core = core_task(task)
+    rows = core.theta0 + 0.01 * np.arange(3)[:, None]
+    batch = core.evaluate(rows).feedback
+    assert batch.shape == (3, core.feedback_dim)
+    assert np.allclose(core.evaluate(rows[1]).feedback, batch[1])
+    assert core.f_least <= core.f0 and core.success_radius > 0
+    assert np.linalg.norm(core.evaluate(core.theta0).feedback) > core.success_radius
+
+
+@pytest.mark.parametrize(
+    ("name", "solution"),
+    [
+        ("mgh_rosenbrock", [1.0, 1.0]),
+        ("mgh_freudenstein_roth", [5.0, 4.0]),
+        ("mgh_beale", [3.0, 0.5]),
+        ("mgh_helical_valley", [1.0, 0.0, 0.0]),
+        ("mgh_box3", [1.0, 10.0, 1.0]),
+        ("mgh_powell_singular", [0.0, 0.0, 0.0, 0.0]),
+        ("mgh_wood", [1.0, 1.0, 1.0, 1.0]),
+        ("mgh_biggs_exp6", [1.0, 10.0, 1.0, 5.0, 4.0, 3.0]),
+        ("mgh_ext_rosenbrock", [1.0] * 8),
+    ],
+)
+def test_mgh_problems_vanish_at_their_published_solutions(name, solution):
+    assert np.allclose(mgh(name).evaluate(solution).feedback, 0.0, atol=1e-12)
+
+
+def test_mgh_starting_values_match_the_published_f0():
+    """f(x₀) from Moré, Garbow & Hillstrom (1981) for a few problems."""
+    assert mgh("mgh_rosenbrock").f0 == pytest.approx(24.2)
+    assert mgh("mgh_wood").f0 == pytest.approx(19192.0)
+    assert mgh("mgh_powell_singular").f0 == pytest.approx(215.0)
+    assert mgh("mgh_helical_valley").f0 == pytest.approx(2500.0)
+    assert set(PROBLEMS) >= {"mgh_bard", "mgh_brown_dennis", "mgh_kowalik_osborne"}
+
+
+def test_arm_kinematics_and_five_millimetre_radius():
+    assert np.allclose(planar_tip(np.zeros((1, 3)), np.array([0.5, 0.3, 0.2])), [[1.0, 0.0]])
+    assert np.allclose(planar_tip(np.array([[np.pi / 2, 0.0]]), np.ones(2)), [[0.0, 2.0]])
+    for task in (planar_arm(3), planar_arm(7), spatial_arm()):
+        assert task.success_radius == pytest.approx(0.005)
+    assert bounce_throw().success_radius == pytest.approx(0.02)
+
+
+def test_more_outputs_than_inputs_has_a_positive_least_value():
+    task = smooth_map(3, 6)
+    assert task.f_least > 0.1 and task.feedback_dim == 6
+    assert smooth_map(6, 3).f_least == 0.0
+
+
+def test_badly_scaled_map_is_the_same_map_in_other_units():
+    plain, scaled = smooth_map(4, 4), smooth_map(4, 4, scales=(1e3, 1.0, 1e-3, 10.0))
+    d = np.array([1e3, 1.0, 1e-3, 10.0])
+    assert np.allclose(
+        scaled.evaluate(plain.theta0 * d).feedback, plain.evaluate(plain.theta0).feedback
+    )
+
+
+def test_noisy_variants_wrap_the_noise_and_are_judged_on_the_truth():
+    for name in ("arm3_obs", "arm5_ctrl", "map6x3_obs"):
+        task = make_task(name, 3)
+        assert isinstance(task, NoiseWrapper)
+        theta = task.theta0
+        assert not np.allclose(
+            task.evaluate(theta).feedback, noiseless_outcome(task, theta).feedback
+        )
+
+
+def test_overflowing_residuals_are_capped_finite():
+    out = mgh("mgh_jennrich_sampson").evaluate([30.0, 30.0]).feedback
+    assert np.all(np.isfinite(out)) and np.isfinite(np.linalg.norm(out))
