@@ -7,7 +7,7 @@ Run from the source checkout::
 It runs the shipped study ``general`` (``src/archer/studies/general.toml``) through the engine
 (``-j 1`` by default), then prints, per task × learner, the fraction of sessions solved within
 the budget and the mean first hit (an unsolved session counts as budget + 1), and draws the
-Moré–Wild data profiles [MW]: for τ ∈ {10⁻¹, 10⁻³, 10⁻⁵}, the fraction of (task, session)
+Moré–Wild data profiles [MW09]: for τ ∈ {10⁻¹, 10⁻³, 10⁻⁵}, the fraction of (task, session)
 problems a learner solves, f ≤ f_L + τ (f(θ₀) − f_L) on the noise-free residual, within
 α (d + 1) evaluations, α = 5, 10, 20, 50 simplex gradients. f_L is the smaller of the task's
 known least value and the best any learner found on that problem (as Moré and Wild do).

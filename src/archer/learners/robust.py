@@ -3,7 +3,7 @@
 The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference for the
 reproduction. This learner keeps its idea, a local linear map from θ to the feedback vector
 solved for the target, and makes it safe on anyone's system. Every length in θ comes from one
-scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR]); the
+scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR19]); the
 learner works in x = θ / s, so rescaling θ (and s with it) changes nothing. Every length in
 the feedback comes from the feedback itself (its residuals and their estimated noise).
 
@@ -184,7 +184,7 @@ def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
     """The Levenberg–Marquardt step: δ = argmin ‖F + J δ‖ subject to ‖δ‖ ≤ Δ (F = a − r_T).
 
     With J = U S Vᵀ and b = Uᵀ F: the least-norm Gauss–Newton step δ = −V S⁻¹ b if it fits in the
-    region, else δ(λ) = −V S b / (S² + λ) with λ > 0 such that ‖δ(λ)‖ = Δ (Moré 1978; Newton's
+    region, else δ(λ) = −V S b / (S² + λ) with λ > 0 such that ‖δ(λ)‖ = Δ ([M78]; Newton's
     method on 1/‖δ(λ)‖ − 1/Δ, which converges monotonically from λ = 0).
 
     Returns:
@@ -211,11 +211,11 @@ def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
 
 
 def update_radius(radius: float, ratio: float, step: float) -> float:
-    """The trust-region radius after a step of length ‖δ‖ with ratio ρ (Conn, Gould & Toint 2000).
+    """The trust-region radius after a step of length ‖δ‖ with ratio ρ [CGT00].
 
     ρ < 0.1: Δ ← Δ / 2; 0.1 ≤ ρ < 0.7: Δ unchanged; ρ ≥ 0.7: Δ ← max(Δ, 4‖δ‖), so a step on
     the boundary quadruples Δ and a short one leaves it. The thresholds and factors are DFO-LS's
-    defaults (η₁ = 0.1, η₂ = 0.7, γ_dec = 0.5, γ̄_inc = 4) [CFMR].
+    defaults (η₁ = 0.1, η₂ = 0.7, γ_dec = 0.5, γ̄_inc = 4) [CFMR19].
     """
     if ratio < 0.1:
         return 0.5 * radius
@@ -258,7 +258,7 @@ class RobustARCHERConfig:
     Attributes:
         scale: s, the length in θ of the first probes and the first trust radius: a positive
             number, one per component of θ, or ``None`` for DFO-LS's default
-            0.1·max(‖θ₀‖∞, 1) [CFMR]. Every other length in θ is a multiple of it.
+            0.1·max(‖θ₀‖∞, 1) [CFMR19]. Every other length in θ is a multiple of it.
     """
 
     scale: float | tuple[float, ...] | None = None

@@ -30,7 +30,7 @@ class ResidualTask:
         residual: the vectorised residual function.
         start: θ₀.
         f_least: f_L, the least value of f = ‖r‖² (Moré, Garbow & Hillstrom 1981 where known).
-        tau: the accuracy that counts as solved: f ≤ f_L + τ (f(θ₀) − f_L) [MW]; the success
+        tau: the accuracy that counts as solved: f ≤ f_L + τ (f(θ₀) − f_L) [MW09]; the success
             radius is √ of that bound.
     """
 

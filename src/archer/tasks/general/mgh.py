@@ -1,7 +1,7 @@
 """Moré–Garbow–Hillstrom least-squares test problems (ACM TOMS 7, 1981) with their f_L.
 
 Each problem is r(θ) (vectorised over rows of θ), the standard start x₀ and the least value
-f_L = min ‖r‖² reported by Moré, Garbow & Hillstrom (1981) [MGH]; Moré & Wild (2009) [MW] use
+f_L = min ‖r‖² reported by [MGH81]; [MW09] use
 the same problems for derivative-free data profiles.
 """
 
