@@ -114,6 +114,7 @@ class ARCHER(Learner):
 
     Config: ClassVar[type] = ARCHERConfig
     name: ClassVar[str] = "archer"
+    reuses_history: ClassVar[bool] = True
     config: ARCHERConfig
 
     def _propose(self) -> Array:

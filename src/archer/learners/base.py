@@ -16,7 +16,7 @@ from typing import Any, ClassVar, NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, SeedLike, as_rng, brief, vector
+from archer._validation import Array, SeedLike, as_rng, brief, finite_array, vector
 
 RewardFn = Callable[[Array, Array], float]
 """``reward(feedback, target) -> float``; larger is better."""
@@ -50,10 +50,19 @@ class Learner(ABC):
 
     Subclasses set ``Config`` (a frozen dataclass) and implement :meth:`_propose`, and may
     override :meth:`_observe` to update their state after each ``tell``.
+
+    Attributes:
+        n_prior: how many of the trials in :attr:`history` came from an earlier session
+            (:meth:`from_history`); they are the first ``n_prior`` rows.
     """
 
     Config: ClassVar[type]
     name: ClassVar[str]
+    reuses_history: ClassVar[bool] = False
+    """Whether the learner's model is a function of its trials alone, so that it can be aimed
+    anew (:meth:`retarget`) or started from old trials (:meth:`from_history`). A learner whose
+    state was built from returns to the old target (PoWER, CMA-ES) or from its own sequence of
+    asks (DFO-LS) cannot, and says so."""
 
     def __init__(
         self,
@@ -79,6 +88,7 @@ class Learner(ABC):
         self._distances: list[float] = []
         self._failures: list[Array] = []
         self.counters: dict[str, int] = {}
+        self.n_prior = 0
 
     # ------------------------------------------------------------------ the contract
     def ask(self, n: int | None = None) -> Array:
@@ -151,6 +161,86 @@ class Learner(ABC):
         """How many trials have been told."""
         return len(self._thetas)
 
+    # ------------------------------------------------------------------ aiming anew
+    def retarget(self, new_target: ArrayLike) -> None:
+        """Aim at ``new_target`` from the next trial on, keeping every trial and the model.
+
+        The distances and :attr:`best` are recomputed against the new target; what the learner
+        learned about the system (its local model) stays. Counted in ``counters["retargets"]``.
+
+        Raises:
+            ValueError: ``new_target`` is not finite or not of the feedback's size (nothing
+                changes).
+            TypeError: the learner's state depends on the old target (:attr:`reuses_history`).
+        """
+        self._require_history_model("retargeted")
+        size = None if self.target is None else self.target.size
+        target = vector(new_target, "new_target", size=size)
+        distances = [_distance(fb, target, "new_target") for fb in self._feedback]
+        self.target = target.copy()
+        self._distances = distances
+        self._count("retargets")
+        self._retargeted()
+
+    @classmethod
+    def from_history(
+        cls: type[L],
+        thetas: ArrayLike,
+        feedback: ArrayLike,
+        target: ArrayLike | None = None,
+        *,
+        theta0: ArrayLike | None = None,
+        seed: SeedLike = None,
+        **kwargs: Any,
+    ) -> L:
+        """A new learner that starts from an earlier session's trials (marked :attr:`n_prior`).
+
+        Args:
+            thetas: the old trials' θ, shape ``(n, d)``.
+            feedback: their feedback, shape ``(n, m)``.
+            target: the new target r_T; default zeros.
+            theta0: the new start; default the old trial closest to ``target``.
+            seed: the new learner's seed.
+            **kwargs: the learner's hyper-parameters (or ``config=``).
+
+        Raises:
+            ValueError: the arrays are not finite, not 2-D, of different lengths, or the target
+                does not match the feedback's size.
+            TypeError: the learner cannot use old trials (:attr:`reuses_history`).
+        """
+        cls._require_history_model("started from old trials")
+        old_thetas, old_feedback = (
+            _trial_matrix(thetas, "thetas"),
+            _trial_matrix(feedback, "feedback"),
+        )
+        if old_thetas.shape[0] != old_feedback.shape[0]:
+            raise ValueError(
+                f"thetas has {old_thetas.shape[0]} rows but feedback has {old_feedback.shape[0]}"
+            )
+        m = old_feedback.shape[1]
+        goal = np.zeros(m) if target is None else vector(target, "target", size=m)
+        distances = [_distance(fb, goal, "target") for fb in old_feedback]
+        start = old_thetas[int(np.argmin(distances))] if theta0 is None else theta0
+        learner = cls(start, goal, seed=seed, **kwargs)
+        if old_thetas.shape[1] != learner.theta0.size:
+            raise ValueError(
+                f"thetas has {old_thetas.shape[1]} columns but theta0 has {learner.theta0.size}"
+            )
+        learner._thetas = [row.copy() for row in old_thetas]
+        learner._feedback = [row.copy() for row in old_feedback]
+        learner._distances = distances
+        learner.n_prior = len(distances)
+        learner._retargeted()
+        return learner
+
+    @classmethod
+    def _require_history_model(cls, what: str) -> None:
+        if not cls.reuses_history:
+            raise TypeError(
+                f"learner {cls.name!r} cannot be {what}: its state is not a function of its "
+                "trials alone; start a new one instead"
+            )
+
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue exactly: config, θ₀, target, history, counters, RNG.
@@ -166,6 +256,7 @@ class Learner(ABC):
             "feedback": [f.tolist() for f in self._feedback],
             "failures": [t.tolist() for t in self._failures],
             "counters": dict(self.counters),
+            "n_prior": self.n_prior,
             "rng": self.rng.bit_generator.state,
             "extra": self._extra_state(),
         }
@@ -192,6 +283,7 @@ class Learner(ABC):
             learner._distances.append(float(np.linalg.norm(fb_arr - target)))
         learner._failures = [np.array(t, dtype=float) for t in state.get("failures", [])]
         learner.counters = dict(state["counters"])
+        learner.n_prior = int(state.get("n_prior", 0))
         learner._load_extra_state(state["extra"])
         return learner
 
@@ -208,6 +300,10 @@ class Learner(ABC):
 
     def _observe_failure(self, theta: Array) -> None:  # noqa: B027 - optional hook
         """Update internal state after a failed trial (default: nothing)."""
+
+    def _retargeted(self) -> None:  # noqa: B027 - optional hook
+        """Update what depends on the target or on trials the learner did not see told (default:
+        nothing; the distances and ``best`` are already recomputed)."""
 
     def _extra_state(self) -> dict[str, Any]:
         return {}
@@ -248,6 +344,24 @@ class ScalarLearner(Learner):
         if not np.isfinite(value):
             raise ValueError(f"reward must return a finite number, got {value!r}")
         return value
+
+
+def _distance(feedback: Array, target: Array, name: str) -> float:
+    """‖feedback − target‖; ``ValueError`` naming ``name`` if it overflows."""
+    distance = float(np.linalg.norm(feedback - target))
+    if not np.isfinite(distance):
+        raise ValueError(f"{name} {brief(target)} is too far: its distance to a hit overflows")
+    return distance
+
+
+def _trial_matrix(value: ArrayLike, name: str) -> Array:
+    """A finite 2-D array with at least one row, naming ``name``."""
+    arr = finite_array(value, name)
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise ValueError(
+            f"{name} must be a non-empty 2-D array (one row per trial), got {arr.shape}"
+        )
+    return arr
 
 
 def frozen_fields(config: dict[str, Any]) -> dict[str, Any]:

@@ -33,6 +33,7 @@ class RandomSearch(Learner):
 
     Config: ClassVar[type] = RandomSearchConfig
     name: ClassVar[str] = "random_search"
+    reuses_history: ClassVar[bool] = True
     config: RandomSearchConfig
 
     def _propose(self) -> Array:

@@ -43,6 +43,7 @@ from scipy.optimize import nnls
 
 from archer._validation import Array, at_least, positive
 from archer.learners.base import Learner
+from archer.learners.forgetting import memory_start, model_offsets
 
 _UNEXPLORED_RIDGE = 1e-10  # keeps J zero along directions no trial has explored yet
 
@@ -197,6 +198,9 @@ class RobustARCHERConfig:
             it keeps J stable when converged shots cluster within the noise. The first fit
             has no previous estimate and uses a negligible λ = 1e-10 towards zero instead.
         min_conditioning: σ_min / σ_max of J under which the model counts as ill-posed.
+        change_alpha: false-alarm level of the change detector that forgets trials older than
+            a change of the system (:mod:`~archer.learners.forgetting`); 1e-3 [ours] forgets
+            nothing on a stationary system in about 999 of 1,000 tests; 0 never forgets.
     """
 
     probe_scale: float = 0.5
@@ -207,6 +211,7 @@ class RobustARCHERConfig:
     support: int = 10
     ridge: float = 1e-2
     min_conditioning: float = 0.33
+    change_alpha: float = 1e-3
 
     def __post_init__(self) -> None:
         positive(self.probe_scale, "probe_scale")
@@ -225,6 +230,8 @@ class RobustARCHERConfig:
         at_least(self.support, 2, "support")
         positive(self.ridge, "ridge", allow_zero=True)
         positive(self.min_conditioning, "min_conditioning")
+        if not 0 <= self.change_alpha < 1:
+            raise ValueError(f"change_alpha must be in [0, 1), got {self.change_alpha!r}")
 
 
 class RobustARCHER(Learner):
@@ -239,6 +246,7 @@ class RobustARCHER(Learner):
 
     Config: ClassVar[type] = RobustARCHERConfig
     name: ClassVar[str] = "robust_archer"
+    reuses_history: ClassVar[bool] = True
     config: RobustARCHERConfig
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -249,6 +257,7 @@ class RobustARCHER(Learner):
         self._jacobian: Array | None = None  # the last fitted J, the ridge's prior
         self._prediction: list[float] | None = None  # [‖a − r_T‖, ‖predicted − r_T‖, clipped]
         self._fits: dict[Any, tuple[Array, Array]] = {}  # cache of derived fits, not state
+        self._starts: dict[Any, int] = {}  # cache of the change detector's answer, not state
 
     @property
     def recommendation(self) -> Array:
@@ -304,6 +313,8 @@ class RobustARCHER(Learner):
             return self._fits[key]
         thetas, feedback = np.array(self._thetas), np.array(self._feedback)
         theta_c = thetas[index]
+        keep = self._memory_start(thetas, feedback)  # forget what a change made stale
+        thetas, feedback = thetas[keep:], feedback[keep:]
         gaps = np.linalg.norm(thetas - theta_c, axis=1)
         ridge = self.config.ridge if self._jacobian is not None else _UNEXPLORED_RIDGE
         k = min(self.config.support, len(gaps))
@@ -317,6 +328,16 @@ class RobustARCHER(Learner):
         self._fits[key] = fit
         return fit
 
+    def _memory_start(self, thetas: Array, feedback: Array) -> int:
+        """The first trial since the last change of the system (:func:`memory_start`)."""
+        if self._jacobian is None:
+            return 0
+        key = (self.n_told, self._jacobian.tobytes())
+        if key not in self._starts:  # the same for every centre: computed once per fit round
+            offsets = model_offsets(thetas, feedback, self._jacobian)
+            self._starts = {key: memory_start(offsets, self.config.change_alpha)}
+        return self._starts[key]
+
     def _ill_posed_direction(self, jac: Array) -> Array | None:
         """An unexplored unit θ-direction to probe if the fitted map is ill-posed, else ``None``.
 
@@ -329,7 +350,7 @@ class RobustARCHER(Learner):
         if sv[0] <= 0 or sv[-1] / sv[0] >= self.config.min_conditioning:
             return None
         spread = np.array(self._thetas) - self._thetas[self.centre]
-        direction: Array = np.linalg.svd(spread)[2][-1]  # the least-explored direction
+        direction: Array = np.linalg.svd(spread, full_matrices=False)[2][-1]  # least explored
         if np.max(np.abs(spread @ direction)) >= 0.5 * self.config.probe_scale:
             return None
         return direction
@@ -377,6 +398,21 @@ class RobustARCHER(Learner):
             self.centre = newest
         else:
             self._count("centre_kept")
+
+    def _retargeted(self) -> None:
+        """A new target or old trials: centre on the trial closest to the target, with the
+        full initial trust radius (a converged session has shrunk it to Δ_min). Old trials
+        without a model give the ridge its prior J from one unweighted fit of them all: the
+        local fit alone would see only the converged cluster, which spans no direction."""
+        self.centre = int(np.argmin(self._distances)) if self._distances else 0
+        if self._jacobian is None and self.n_told > self.theta0.size:
+            thetas, feedback = np.array(self._thetas), np.array(self._feedback)
+            ones = np.ones(self.n_told)
+            _, self._jacobian = fit_affine(
+                thetas, feedback, thetas[self.centre], ones, _UNEXPLORED_RIDGE
+            )
+        self.radius = max(self.radius, self.config.trust_radius)
+        self._prediction = None
 
     # ------------------------------------------------------------------ state
     def _extra_state(self) -> dict[str, Any]:

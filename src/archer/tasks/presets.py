@@ -32,6 +32,11 @@ bow_2pct           bow variability: every shot's speed scaled by exp(0.02 ε)
 robot              the robot as the paper met it (:mod:`archer.tasks.robot`): θ = hand vector
                    in metres, control error, bow variability and camera error
 robot_velocity     the same noises with θ = launch velocity (m/s)
+moving_target      the paper's task aimed at a new point of the face every 20 trials
+                   (:mod:`archer.tasks.changing`)
+moved_face         the face at 2.2 m for 30 trials, then moved to 2–4 m
+drift              drag, the bow's speed falling 5 % over 300 trials, a cross-wind turning
+                   from −1.5 to +1.5 m/s, observation noise 1 cm
 =================  =========================================================================
 """
 
@@ -44,6 +49,7 @@ from typing import Any
 from archer._validation import SeedLike, lookup, new_name
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.base import Task
+from archer.tasks.changing import drifting, moved_face, moving_target
 from archer.tasks.drag import DragArcheryTask
 from archer.tasks.noise import NOISE_OPTIONS, with_noise
 from archer.tasks.robot import RobotPreset
@@ -173,3 +179,17 @@ for _name, _build, _description, _options in (
     ),
 ):
     register_task(_name, _build, description=_description, **_options)
+
+register_task(
+    "moving_target", moving_target, description="a new target on the face every 20 trials"
+)
+register_task("moved_face", moved_face, description="the face moved from 2.2 m to 2–4 m")
+register_task(
+    "drift",
+    drifting,
+    description="bow speed −5 % and a cross-wind −1.5 → +1.5 m/s over 300 trials, 1 cm noise",
+    speed=(1.0, 0.95),
+    wind=(-1.5, 1.5),
+    drag=0.03,
+    observation_std=0.01,
+)
