@@ -20,7 +20,9 @@ keeps the trials since the last change it can detect, and forgets the older ones
    jump nor a slow trend inflates.
 3. :func:`memory_start`: if max_s T_s exceeds the χ²_m quantile at level α / (number of splits)
    (a Bonferroni bound on the maximum), the trials before the best split are forgotten and the
-   test is repeated on the rest, the adaptive window of ADWIN (Bifet & Gavaldà 2007).
+   test is repeated on the rest, the adaptive window of ADWIN (Bifet & Gavaldà 2007). A split
+   that would leave k < ``min_reference`` recent trials needs ``min_reference / k`` times the
+   evidence, so a few noisy trials cannot make up the whole memory on their own.
 
 On a stationary system the offsets are one mean plus noise: with probability about 1 − α
 nothing is forgotten, so there is no switch for the user to set. A sudden change is forgotten at
@@ -118,7 +120,11 @@ def memory_start(offsets: Array, alpha: float, min_reference: int = MIN_REFERENC
         splits, stats = split_statistics(offsets[start:], min_reference)
         if splits.size == 0:
             return start
-        best = int(np.argmax(stats))
-        if stats[best] <= change_threshold(offsets.shape[1], splits.size, alpha):
+        recent = offsets.shape[0] - start - splits
+        # a split that leaves k < min_reference recent trials needs min_reference / k times the
+        # evidence: a jump far beyond the noise is forgotten at once, a modest one once confirmed
+        margin = stats / np.maximum(1.0, min_reference / recent)
+        best = int(np.argmax(margin))
+        if margin[best] <= change_threshold(offsets.shape[1], splits.size, alpha):
             return start
         start += int(splits[best])

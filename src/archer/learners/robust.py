@@ -258,6 +258,7 @@ class RobustARCHER(Learner):
         self._prediction: list[float] | None = None  # [‖a − r_T‖, ‖predicted − r_T‖, clipped]
         self._fits: dict[Any, tuple[Array, Array]] = {}  # cache of derived fits, not state
         self._starts: dict[Any, int] = {}  # cache of the change detector's answer, not state
+        self.forgotten = 0  # trials before this one are older than the last detected change
 
     @property
     def recommendation(self) -> Array:
@@ -362,7 +363,17 @@ class RobustARCHER(Learner):
             return
         if self._prediction is not None:
             self._update_radius(feedback)
+        self._notice_change()
         self._update_centre()
+
+    def _notice_change(self) -> None:
+        """A change of the system detected (more trials forgotten than before): the old trust
+        radius describes the old system, so it starts again from Δ₀ (``changes_detected``)."""
+        start = self._memory_start(np.array(self._thetas), np.array(self._feedback))
+        if start > self.forgotten:
+            self._count("changes_detected")
+            self.radius = max(self.radius, self.config.trust_radius)
+        self.forgotten = start
 
     def _update_radius(self, feedback: Array) -> None:
         """The trust-region ratio test (Conn, Gould & Toint 2000, Alg. 6.1.1).
@@ -422,6 +433,7 @@ class RobustARCHER(Learner):
             "probes": None if self._probes is None else self._probes.tolist(),
             "jacobian": None if self._jacobian is None else self._jacobian.tolist(),
             "prediction": self._prediction,
+            "forgotten": self.forgotten,
         }
 
     def _load_extra_state(self, extra: dict[str, Any]) -> None:
@@ -430,3 +442,4 @@ class RobustARCHER(Learner):
         self._probes = None if extra["probes"] is None else np.array(extra["probes"], dtype=float)
         self._jacobian = None if extra["jacobian"] is None else np.array(extra["jacobian"])
         self._prediction = extra["prediction"]
+        self.forgotten = int(extra.get("forgotten", 0))
