@@ -10,7 +10,7 @@ system, against that trial's target), as in ``bench_robot.py``. Three tables:
 2. **Moved face.** The same 30 trials at 2.2 m; then the face stands at a distance uniform in
    2–4 m. *from the old trials*: ``RobustARCHER.from_history``; *same learner*: the learner
    goes on, told nothing (its change detector must notice); *no forgetting*: the same learner
-   with ``change_alpha=0``; the others restarted as in 1.
+   with ``change_alpha=0`` from the change on; the others restarted as in 1.
 3. **Drift.** The ``drift`` preset (drag; bow speed −5 % linearly and a cross-wind turning
    −1.5 → +1.5 m/s over 300 trials; observation noise 1 cm) and the same task held still:
    the share of trials 50–300 within 5 cm, with and without forgetting.
@@ -33,6 +33,7 @@ from joblib import Parallel, delayed
 
 from archer.learners.base import History
 from archer.learners.registry import learner_entry
+from archer.learners.robust import RobustARCHER
 from archer.runs.schedule import run_schedule
 from archer.runs.seeds import session_seeds
 from archer.tasks.changing import ChangingArchery
@@ -41,48 +42,64 @@ from archer.tasks.presets import make_task
 
 ROOT, OLD_TRIALS, AFTER, RADIUS = 2024, 30, 20, 0.05
 PEERS = ("archer", "dfols", "cma_es")
+SPECIAL = ("from the old trials", "robust_archer restarted")
+ROWS = {
+    "moving_target": ("memory", "robust_archer restarted", *PEERS),
+    "moved_face": (
+        "from the old trials",
+        "same learner",
+        "no forgetting",
+        "robust_archer restarted",
+        *PEERS,
+    ),
+}
+TITLES = (
+    f"1. new target on the face after {OLD_TRIALS} trials",
+    f"2. face moved to 2-4 m after {OLD_TRIALS} trials at 2.2 m",
+)
 
 
-def old_session(cell: str, i: int, every: int = OLD_TRIALS) -> tuple[Any, Any, History]:
-    """Session ``i``'s seeds, its changing task and the 30 converged trials at 2.2 m before it."""
-    seeds = session_seeds(ROOT, cell, i)
-    name = "moving_target" if cell == "target" else "moved_face"
-    task = make_task(name, seeds.task, every=every, **({"phases": 2} if cell == "target" else {}))
-    old = run_schedule(
-        ChangingArchery(), learner_entry("robust_archer"), OLD_TRIALS, seed=seeds.learner
-    )
-    return seeds, task, History(old.thetas, old.feedback)
-
-
-def after_change(cell: str, i: int, row: str) -> int:
-    """Trials from the change to the first hit (AFTER + 1 if none) of one row of table 1 or 2."""
-    seeds, task, prior = old_session(cell, i)
-    core = core_task(task)
-    assert isinstance(core, ChangingArchery)
-    new = ChangingArchery(
-        targets=[core.target_at(OLD_TRIALS)], distances=[core.system_at(OLD_TRIALS).distance]
-    )
-    options: dict[str, Any] = {}
-    if row in ("memory", "same learner", "no forgetting"):  # phase 0 is the old session itself
-        options = {"change_alpha": 0.0} if row == "no forgetting" else {}
-        out = run_schedule(
-            task,
-            learner_entry("robust_archer"),
-            OLD_TRIALS + AFTER,
-            seed=seeds.learner,
-            **options,
-        )
-        first = out.first_hits(RADIUS)[1]
-    else:
-        name, policy = {
-            "from the old trials": ("robust_archer", "memory"),
-            "robust_archer restarted": ("robust_archer", "restart"),
-        }.get(row, (row, "restart"))
-        out = run_schedule(
-            new, learner_entry(name), AFTER, seed=seeds.learner, policy=policy, prior=prior
-        )
-        first = out.first_hits(RADIUS)[0]
-    return AFTER + 1 if first is None else first
+def after_change(i: int) -> list[int]:
+    """Trials from the change to the first hit (AFTER + 1 if none) of every row of tables 1 and
+    2 (``ROWS``) in session ``i``; both tables start from the same 30 converged trials."""
+    seeds = session_seeds(ROOT, "retarget", i)
+    robust = learner_entry("robust_archer")
+    old = robust.build(ChangingArchery().theta0, seed=seeds.learner)
+    first = run_schedule(ChangingArchery(), robust, OLD_TRIALS, seed=seeds.learner, learner=old)
+    prior = History(first.thetas, first.feedback)
+    out = []
+    for name, rows in ROWS.items():
+        extra = {"phases": 2} if name == "moving_target" else {}
+        core = core_task(make_task(name, seeds.task, every=OLD_TRIALS, **extra))
+        assert isinstance(core, ChangingArchery)
+        after = {"targets": [core.target_at(OLD_TRIALS)], "distances": [core._distance(OLD_TRIALS)]}
+        for row in rows:
+            task = ChangingArchery(**after)
+            if row in ("memory", "same learner", "no forgetting"):  # the old learner goes on
+                state = old.state_dict()
+                if row == "no forgetting":
+                    state["config"] = {**state["config"], "change_alpha": 0.0}
+                result = run_schedule(
+                    task,
+                    robust,
+                    AFTER,
+                    seed=seeds.learner,
+                    learner=RobustARCHER.from_state(state),
+                    stop_within=RADIUS,
+                )
+            else:
+                result = run_schedule(
+                    task,
+                    robust if row in SPECIAL else learner_entry(row),
+                    AFTER,
+                    seed=seeds.learner,
+                    policy="memory" if row == "from the old trials" else "restart",
+                    prior=prior,
+                    stop_within=RADIUS,
+                )
+            hit = result.first_hits(RADIUS)[0]
+            out.append(AFTER + 1 if hit is None else hit)
+    return out
 
 
 def drift_session(i: int, still: bool, alpha: float | None) -> np.ndarray:
@@ -102,17 +119,20 @@ def describe(firsts: np.ndarray) -> str:
     )
 
 
-def table(cell: str, rows: tuple[str, ...], sessions: int, jobs: int) -> dict[str, np.ndarray]:
-    """Print one table of first hits after the change; return every row's first hits."""
+def tables(sessions: int, jobs: int) -> dict[str, dict[str, np.ndarray]]:
+    """Print tables 1 and 2 of first hits after the change; return every row's first hits."""
+    done = Parallel(n_jobs=jobs)(delayed(after_change)(i) for i in range(sessions))
+    firsts = np.array(done).reshape(sessions, -1)
     head = f"{'':<26} {'median':>6} {'1st':>7} {'<=2nd':>7} {'<=3rd':>7} {'mean':>6} {'none':>7}"
-    print(head)
-    out = {}
-    for row in rows:
-        firsts = np.array(
-            Parallel(n_jobs=jobs)(delayed(after_change)(cell, i, row) for i in range(sessions))
-        )
-        out[row] = firsts
-        print(f"{row:<26} {describe(firsts)}", flush=True)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    column = 0
+    for rows, title in zip(ROWS.values(), TITLES, strict=True):
+        print(f"\n{title} ({sessions} sessions)\n{head}")
+        out[title] = {}
+        for row in rows:
+            out[title][row] = firsts[:, column]
+            print(f"{row:<26} {describe(firsts[:, column])}", flush=True)
+            column += 1
     return out
 
 
@@ -150,13 +170,7 @@ def main() -> None:
     parser.add_argument("--figures", type=Path, default=None, help="folder for the figures")
     args = parser.parse_args()
     start = time.perf_counter()
-    firsts = {}
-    print(f"1. new target on the face after {OLD_TRIALS} trials ({args.sessions} sessions)")
-    rows = ("memory", "robust_archer restarted", *PEERS)
-    firsts["new target on the face"] = table("target", rows, args.sessions, args.jobs)
-    print(f"\n2. face moved to 2-4 m after {OLD_TRIALS} trials at 2.2 m ({args.sessions} sessions)")
-    rows = ("from the old trials", "same learner", "no forgetting", "robust_archer restarted")
-    firsts["face moved to 2–4 m"] = table("face", (*rows, *PEERS), args.sessions, args.jobs)
+    firsts = tables(args.sessions, args.jobs)
     n = args.drift_sessions
     print(f"\n3. drift, robust_archer, trials 50-300 within 5 cm ({n} sessions)")
     drift = {}

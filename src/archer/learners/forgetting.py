@@ -24,6 +24,11 @@ keeps the trials since the last change it can detect, and forgets the older ones
    that would leave k < ``min_reference`` recent trials needs ``min_reference / k`` times the
    evidence, so a few noisy trials cannot make up the whole memory on their own.
 
+:func:`stale_trials` runs the test on the offsets under the learner's J and, if it fires, again
+under a J fitted to the trials themselves (:func:`refitted_offsets`), and forgets only what both
+show: a probe in a direction the learner's J had not yet explored shifts the first offsets but
+not the second, a change of the system shifts both.
+
 On a stationary system the offsets are one mean plus noise: with probability about 1 − α
 nothing is forgotten, so there is no switch for the user to set. A sudden change is forgotten at
 the first trial after it; a slow drift keeps a window whose lag and noise balance.
@@ -50,6 +55,28 @@ def model_offsets(thetas: Array, feedback: Array, jacobian: Array) -> Array:
     return offsets
 
 
+def refitted_offsets(thetas: Array, feedback: Array) -> Array:
+    """The offsets under the least-squares affine fit r ≈ a + J θ of these trials themselves.
+
+    A trial in a direction the learner's J had not explored (a probe) shifts the offsets under
+    that J but not under a J fitted to it; a change of the system in time shifts both.
+    """
+    design = np.column_stack([np.ones(len(thetas)), thetas])
+    coef, *_ = np.linalg.lstsq(design, feedback, rcond=None)
+    jacobian = np.asarray(coef[1:].T, dtype=float)
+    return model_offsets(thetas, feedback, jacobian)
+
+
+def stale_trials(thetas: Array, feedback: Array, jacobian: Array, alpha: float) -> int:
+    """How many of the oldest trials to forget: those before a change that both the offsets
+    under the learner's ``jacobian`` and those under a J refitted to the trials show
+    (:func:`memory_start` on each)."""
+    start = memory_start(model_offsets(thetas, feedback, jacobian), alpha)
+    if start == 0:
+        return 0
+    return min(start, memory_start(refitted_offsets(thetas, feedback), alpha))
+
+
 def noise_variance(offsets: Array) -> float:
     """σ̂², the noise variance per component, from the median successive difference.
 
@@ -67,9 +94,9 @@ def split_statistics(
 ) -> tuple[NDArray[np.intp], Array]:
     """The statistic T_s of a mean shift after trial s, for s = ``min_reference`` … n − 1.
 
-    T_s = s (n − s) / n · ‖z̄_{s:} − z̄_{:s}‖² / σ̂², σ̂² from :func:`noise_variance`. Under no
-    change and Gaussian noise each T_s is a χ²_m variable. Offsets with no spread at all
-    (σ̂² = 0) give T = ∞ for any shift and 0 for none.
+    T_s = s (n − s) / n · ‖z̄_{s:} − z̄_{:s}‖² / σ̂², σ̂² from :func:`noise_variance` (at least
+    the rounding error of the offsets). Under no change and Gaussian noise each T_s is a χ²_m
+    variable.
 
     Returns:
         ``(splits, statistics)``, both of shape ``(k,)``; empty if n ≤ ``min_reference``.
@@ -82,8 +109,10 @@ def split_statistics(
     older = sums[splits] / splits[:, None]
     recent = (sums[n] - sums[splits]) / (n - splits)[:, None]
     shift = splits * (n - splits) / n * np.sum((recent - older) ** 2, axis=1)
-    spread = noise_variance(offsets)
-    stats: Array = shift / spread if spread > 0 else np.where(shift > 0, np.inf, 0.0)
+    # offsets that repeat exactly (a converged noise-free session) have σ̂² = 0: rounding error
+    # of their size stands in for the noise, so the largest shift still marks the change
+    floor = (np.finfo(float).eps * (1.0 + float(np.max(np.abs(offsets))))) ** 2
+    stats: Array = shift / max(noise_variance(offsets), floor)
     return splits, stats
 
 

@@ -43,7 +43,7 @@ from scipy.optimize import nnls
 
 from archer._validation import Array, at_least, positive
 from archer.learners.base import Learner
-from archer.learners.forgetting import memory_start, model_offsets
+from archer.learners.forgetting import stale_trials
 
 _UNEXPLORED_RIDGE = 1e-10  # keeps J zero along directions no trial has explored yet
 
@@ -330,13 +330,13 @@ class RobustARCHER(Learner):
         return fit
 
     def _memory_start(self, thetas: Array, feedback: Array) -> int:
-        """The first trial since the last change of the system (:func:`memory_start`)."""
+        """The first trial since the last change of the system (:func:`stale_trials`)."""
         if self._jacobian is None:
             return 0
         key = (self.n_told, self._jacobian.tobytes())
         if key not in self._starts:  # the same for every centre: computed once per fit round
-            offsets = model_offsets(thetas, feedback, self._jacobian)
-            self._starts = {key: memory_start(offsets, self.config.change_alpha)}
+            start = stale_trials(thetas, feedback, self._jacobian, self.config.change_alpha)
+            self._starts = {key: start}
         return self._starts[key]
 
     def _ill_posed_direction(self, jac: Array) -> Array | None:

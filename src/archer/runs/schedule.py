@@ -78,6 +78,8 @@ def run_schedule(
     seed: int | np.random.SeedSequence,
     policy: str = "memory",
     prior: History | None = None,
+    learner: Learner | None = None,
+    stop_within: float | None = None,
     **options: Any,
 ) -> ScheduleResult:
     """Run ``trials`` trials of ``entry``'s learner on a changing task.
@@ -90,9 +92,15 @@ def run_schedule(
         seed: the learner's stream; a learner restarted at trial t draws from its child t.
         policy: ``"memory"`` or ``"restart"`` (module docstring).
         prior: trials of an earlier session to start from.
+        learner: a learner to go on with instead (``"memory"`` only; it is changed in place
+            and retargeted to the task's first target if that differs from its own).
+        stop_within: stop at the first trial whose true distance is below this (for first
+            hits); ``None`` runs every trial.
         **options: the learner's hyper-parameters.
     """
     at_least(trials, 1, "trials")
+    if stop_within is not None:
+        positive(stop_within, "stop_within")
     if policy not in POLICIES:
         raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
     core = core_task(task)
@@ -101,7 +109,12 @@ def run_schedule(
     if core.trial != 0:
         raise ValueError(f"the task has already shot {core.trial} trials; build a fresh one")
     merged = {**entry.options, **options}
-    learner = _first_learner(entry, core, seed, policy, prior, merged)
+    if learner is None:
+        learner = _first_learner(entry, core, seed, policy, prior, merged)
+    elif policy != "memory" or prior is not None:
+        raise ValueError("a learner to go on with takes the memory policy and no prior trials")
+    else:
+        learner = _on_change(learner, entry, core.target_at(0), seed, policy, 0, merged)
     changes = [t for t, _ in core.changes(trials)]
     thetas, feedback, targets, truth = [], [], [], []
     try:
@@ -116,6 +129,8 @@ def run_schedule(
             feedback.append(np.asarray(out.feedback, dtype=float))
             targets.append(core.target_at(t))
             truth.append(float(np.linalg.norm(np.asarray(true.feedback) - targets[-1])))
+            if stop_within is not None and truth[-1] < stop_within:
+                break
     finally:
         _close(learner)
     return ScheduleResult(
@@ -165,8 +180,7 @@ def _on_change(
     options: dict[str, Any],
 ) -> Learner:
     if policy == "memory":
-        assert learner.target is not None
-        if not np.array_equal(target, learner.target):
+        if learner.target is None or not np.array_equal(target, learner.target):
             learner.retarget(target)
         return learner
     best = learner.best
