@@ -34,3 +34,19 @@ def test_the_readme_is_a_front_page():
     assert len(text.splitlines()) <= 300
     for page in re.findall(r"\(docs/([a-z-]+\.md)\)", text):
         assert (ROOT / "docs" / page).is_file(), page
+
+
+def test_the_readme_retarget_example_prints_what_it_claims(capsys):
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Aim your own system")[1]
+    first, second = (block.split("```")[0] for block in section.split("```python")[1:3])
+    exec(compile(first + second, "README retarget example", "exec"), {})
+    claimed = re.search(r"# prints: (.+)", second)
+    assert claimed is not None
+    assert capsys.readouterr().out.split()[-1:] == claimed.group(1).split()
+
+
+def test_the_retargeting_example_prints_what_it_claims(capsys):
+    doc = ROOT / "docs" / "retargeting.md"
+    printed, claimed = run_block(doc, "## A new target", capsys)
+    assert printed == claimed
