@@ -103,6 +103,13 @@ def start(
     theta0: str | None = typer.Option(
         None, "--theta0", help="Start parameters, e.g. '4,0.3,2.2' [default: the archery θ₀]."
     ),
+    prior: str | None = typer.Option(
+        None,
+        "--from",
+        metavar="OLD",
+        help="Start from the recorded trials of session OLD (marked as prior; θ₀ defaults to "
+        "the one closest to the target).",
+    ),
     dim: int = typer.Option(3, "--dim", help="Number of parameters in θ (3 for a bow)."),
     target: str | None = typer.Option(None, "--target", help="Desired hit 'X,Y' [default: 0,0]."),
     seed: int | None = typer.Option(None, "--seed", help="Seed [default: fresh, stored]."),
@@ -112,7 +119,7 @@ def start(
     """Create a session and print the first θ to execute."""
     if dim < 1:
         raise ValueError(f"--dim must be at least 1, got {dim}")
-    if theta0 is None and dim != 3:
+    if theta0 is None and dim != 3 and prior is None:
         raise ValueError(f"--theta0 is required when --dim is {dim} (the default θ₀ has 3 values)")
     start_theta = None if theta0 is None else _numbers(theta0, "--theta0")
     if start_theta is not None and len(start_theta) != dim:
@@ -124,13 +131,35 @@ def start(
         raise ValueError(f"--target must be two numbers X,Y, got {len(goal)}: {target!r}")
     options: dict[str, Any] = dict(_option(text) for text in option or [])
     path = session_path(name, directory)
-    with Session.create(
-        path, learner=learner, theta0=start_theta, target=goal, seed=seed, **options
-    ) as s:
-        typer.echo(
-            f"session {name!r} created in {path} (learner {learner}, seed {s.config['seed']})"
-        )
-        _show_next(s, s.next_theta())
+    old = None if prior is None else _open(prior, directory)
+    try:
+        with Session.create(
+            path, learner=learner, theta0=start_theta, target=goal, seed=seed, prior=old, **options
+        ) as s:
+            typer.echo(
+                f"session {name!r} created in {path} (learner {learner}, seed {s.config['seed']})"
+                + (f", starting from the {s.n_prior} trials of {prior!r}" if old else "")
+            )
+            _show_next(s, s.next_theta())
+    finally:
+        if old is not None:
+            old.close()
+
+
+@_command(cls=_OneLineErrors, context_settings={"ignore_unknown_options": True})
+def retarget(
+    name: str = typer.Argument(..., metavar="NAME", help="Session name (or path)."),
+    target: list[str] = typer.Argument(
+        ..., metavar="X Y", help="The new desired hit, metres (negative numbers welcome)."
+    ),
+    directory: Path | None = _DIR,
+) -> None:
+    """Aim at a new target from the pending trial on, keeping every trial; print its θ."""
+    goal = _numbers(" ".join(target), "the new target")
+    with _open(name, directory) as s:
+        theta = s.retarget(goal)
+        typer.echo(f"session {name!r} aimed at {_fmt(goal)}")
+        _show_next(s, theta)
 
 
 @_command("next", cls=_OneLineErrors)
@@ -228,9 +257,8 @@ def status(
         best = s.best
         for t in s.trials:
             style = "bold green" if best is not None and t.trial == best.trial else None
-            table.add_row(
-                str(t.trial), _fmt(t.theta), _fmt(t.feedback), f"{t.distance:.4g}", style=style
-            )
+            number = f"{t.trial} (prior)" if t.trial <= s.n_prior else str(t.trial)
+            table.add_row(number, _fmt(t.theta), _fmt(t.feedback), f"{t.distance:.4g}", style=style)
         table.add_row(str(s.pending_trial), _fmt(s.next_theta()), "pending", "", style="dim")
         console = Console()
         console.print(table)

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, positive
 from archer.learners.base import Best, Learner
-from archer.learners.registry import learner_class, make_learner
+from archer.learners.registry import learner_class, learner_entry
 from archer.results.export import refuse_same_file, write_trials_csv
 from archer.results.store import TrialRow
 from archer.tasks.geometry import DEFAULT_THETA0
@@ -112,6 +112,7 @@ class Session:
         seed: int | None = None,
         *,
         timeout: float = 5.0,
+        prior: Session | None = None,
         **options: Any,
     ) -> Session:
         """Create a new session journal at ``path`` and store its first θ.
@@ -126,6 +127,10 @@ class Session:
             seed: the learner's seed (a non-negative int); ``None`` draws fresh entropy and
                 stores it, so a resumed session stays reproducible.
             timeout: seconds to wait for another process's write lock.
+            prior: an older session whose recorded trials this one starts from
+                (:meth:`Learner.from_history`); they are copied in as its first trials and
+                marked as prior (:attr:`n_prior`), and θ₀ defaults to the one closest to
+                the target. A journal of another task shape is refused.
             **options: the learner's hyper-parameters (e.g. ``n_best=4``).
         """
         path = Path(path)
@@ -137,11 +142,16 @@ class Session:
             seed = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
             raise TypeError(f"seed must be a non-negative int or None, got {seed!r}")
-        theta0 = DEFAULT_THETA0 if theta0 is None else theta0
-        if isinstance(learner, type) and issubclass(learner, Learner):
-            built = learner(theta0, target, seed=int(seed), **options)
+        kind, fixed = (learner, {}) if isinstance(learner, type) else _registered(learner)
+        old = [] if prior is None else _prior_trials(prior, theta0, target)
+        if old:
+            thetas, feedback = np.array([t.theta for t in old]), np.array([t.feedback for t in old])
+            built = kind.from_history(
+                thetas, feedback, target, theta0=theta0, seed=int(seed), **{**fixed, **options}
+            )
         else:
-            built = make_learner(learner, theta0, target, seed=int(seed), **options)
+            start = DEFAULT_THETA0 if theta0 is None else theta0
+            built = kind(start, target, seed=int(seed), **{**fixed, **options})
         config = {
             "learner": built.name,
             "learner_class": f"{type(built).__module__}:{type(built).__qualname__}",
@@ -150,6 +160,9 @@ class Session:
             "seed": int(seed),
             "options": built.state_dict()["config"],
         }
+        if prior is not None:
+            config["prior"] = {"journal": str(prior.path), "trials": len(old)}
+        loaded = built.state_dict()
         theta = built.ask()
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         leftovers = (tmp, tmp.with_name(tmp.name + "-wal"), tmp.with_name(tmp.name + "-shm"))
@@ -164,9 +177,13 @@ class Session:
                         "INSERT INTO archer_format VALUES (?, ?)", (FORMAT_NAME, FORMAT_VERSION)
                     )
                     conn.execute("INSERT INTO session VALUES (1, ?, ?)", (_dumps(config), _now()))
+                    conn.executemany(  # the prior trials, recorded when the old session was
+                        "INSERT INTO trials VALUES (?, ?, ?, ?, ?, ?)",
+                        _prior_rows(old, _dumps(loaded)),
+                    )
                     conn.execute(
-                        "INSERT INTO trials (trial, theta, state, proposed_at) VALUES (1, ?, ?, ?)",
-                        (_dumps(theta.tolist()), _dumps(built.state_dict()), _now()),
+                        "INSERT INTO trials (trial, theta, state, proposed_at) VALUES (?, ?, ?, ?)",
+                        (len(old) + 1, _dumps(theta.tolist()), _dumps(built.state_dict()), _now()),
                     )
             finally:
                 conn.close()
@@ -252,6 +269,34 @@ class Session:
         self._expected = number + 1
         return nxt
 
+    def retarget(self, new_target: ArrayLike) -> Array:
+        """Aim at ``new_target`` from the pending trial on; return its new θ (already stored).
+
+        The learner keeps every trial and its model (:meth:`Learner.retarget`); the pending θ,
+        proposed for the old target and not yet executed, is replaced.
+
+        Raises:
+            ValueError: the target is not finite or not of the feedback's size (nothing is
+                written).
+            TypeError: the learner cannot be aimed anew.
+        """
+        with self._write():
+            number, _, state = self._pending()
+            learner = self._rebuild(state)
+            learner.retarget(new_target)
+            nxt = learner.ask()
+            self._conn.execute(
+                "UPDATE trials SET theta = ?, state = ?, proposed_at = ? WHERE trial = ?",
+                (_dumps(nxt.tolist()), _dumps(learner.state_dict()), _now(), number),
+            )
+        self._expected = number
+        return nxt
+
+    @property
+    def n_prior(self) -> int:
+        """How many of the first trials came from an older session (``create(prior=...)``)."""
+        return int(self.config.get("prior", {}).get("trials", 0))
+
     def undo(self, *, trial: int | None = None) -> Trial:
         """Remove the last recorded trial; its θ becomes the pending θ again.
 
@@ -265,6 +310,11 @@ class Session:
             pending = self._pending()[0]
             if pending == 1:
                 raise ValueError(f"nothing to undo in {self.path}: no trial has been recorded yet")
+            if pending - 1 <= self.n_prior:
+                raise ValueError(
+                    f"nothing to undo in {self.path}: trial {pending - 1} is a prior trial of "
+                    f"{self.config['prior']['journal']}"
+                )
             _check_expected("undo", pending - 1 if trial is None else trial, pending - 1, pending)
             removed = self._recorded()[-1]
             self._conn.execute("DELETE FROM trials WHERE trial = ?", (pending,))
@@ -394,6 +444,44 @@ class Session:
             raise JournalError(
                 f"{self.path} is inconsistent: the stored learner state does not match its trials"
             )
+
+
+def _prior_rows(old: list[Trial], state: str) -> list[tuple[Any, ...]]:
+    """Rows of ``trials`` for the prior trials: θ, the state they load into, times, feedback."""
+    return [
+        (
+            i + 1,
+            _dumps(t.theta.tolist()),
+            state,
+            t.recorded_at,
+            _dumps(t.feedback.tolist()),
+            t.recorded_at,
+        )
+        for i, t in enumerate(old)
+    ]
+
+
+def _registered(name: str) -> tuple[type[Learner], dict[str, Any]]:
+    """The class and fixed hyper-parameters of the registry's learner ``name``."""
+    entry = learner_entry(name)
+    return entry.cls, entry.options
+
+
+def _prior_trials(
+    prior: Session, theta0: ArrayLike | None, target: ArrayLike | None
+) -> list[Trial]:
+    """The recorded trials of ``prior``, refused if it has none or another task shape."""
+    trials = prior.trials
+    if not trials:
+        raise ValueError(f"{prior.path} has no recorded trial to start from")
+    d, m = trials[0].theta.size, trials[0].feedback.size
+    for name, value, size in (("theta0", theta0, d), ("target", target, m)):
+        if value is not None and np.size(value) != size:
+            raise ValueError(
+                f"{prior.path} is another task's journal: its trials have {size} values of "
+                f"{'θ' if name == 'theta0' else 'feedback'}, the new {name} has {np.size(value)}"
+            )
+    return trials
 
 
 def _connect(path: Path, timeout: float, *, create: bool) -> sqlite3.Connection:
