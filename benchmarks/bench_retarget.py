@@ -53,6 +53,12 @@ ROWS = {
         *PEERS,
     ),
 }
+DRIFT_ROWS = (
+    ("drift, forgetting", False, None),
+    ("drift, no forgetting", False, 0.0),
+    ("still, forgetting", True, None),
+    ("still, no forgetting", True, 0.0),
+)
 TITLES = (
     f"1. new target on the face after {OLD_TRIALS} trials",
     f"2. face moved to 2-4 m after {OLD_TRIALS} trials at 2.2 m",
@@ -140,16 +146,10 @@ def figures(folder: Path, firsts: dict[str, dict[str, np.ndarray]], drift: dict[
     """docs/img/retarget_first_hits.png and docs/img/retarget_drift.png."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, 3.6), layout="constrained")
-    for ax, (title, rows) in zip(fig.subplots(1, 2), firsts.items(), strict=True):
-        k = np.arange(1, AFTER + 1)
-        for row, values in rows.items():
-            ax.step(k, [np.mean(values <= j) for j in k], where="post", label=row)
-        ax.set(title=title, xlabel="trials after the change", ylabel="share of sessions hit")
-        ax.set_xticks(range(1, AFTER + 1, 2))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.savefig(folder / "retarget_first_hits.png", dpi=110)
+    if firsts:
+        first_hit_figure(folder, firsts)
+    if not drift:
+        return
     fig = Figure(figsize=(6, 3.6), layout="constrained")
     ax = fig.subplots()
     for label, distances in drift.items():
@@ -161,6 +161,22 @@ def figures(folder: Path, firsts: dict[str, dict[str, np.ndarray]], drift: dict[
     fig.savefig(folder / "retarget_drift.png", dpi=110)
 
 
+def first_hit_figure(folder: Path, firsts: dict[str, dict[str, np.ndarray]]) -> None:
+    """docs/img/retarget_first_hits.png: the share of sessions hit by each trial after a change."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    for ax, (title, rows) in zip(fig.subplots(1, 2), firsts.items(), strict=True):
+        k = np.arange(1, AFTER + 1)
+        for row, values in rows.items():
+            ax.step(k, [np.mean(values <= j) for j in k], where="post", label=row)
+        ax.set(title=title, xlabel="trials after the change", ylabel="share of sessions hit")
+        ax.set_xticks(range(1, AFTER + 1, 2))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.savefig(folder / "retarget_first_hits.png", dpi=110)
+
+
 def main() -> None:
     """Print the three tables; write the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -170,16 +186,12 @@ def main() -> None:
     parser.add_argument("--figures", type=Path, default=None, help="folder for the figures")
     args = parser.parse_args()
     start = time.perf_counter()
-    firsts = tables(args.sessions, args.jobs)
+    firsts = tables(args.sessions, args.jobs) if args.sessions else {}
     n = args.drift_sessions
-    print(f"\n3. drift, robust_archer, trials 50-300 within 5 cm ({n} sessions)")
     drift = {}
-    for label, still, alpha in (
-        ("drift, forgetting", False, None),
-        ("drift, no forgetting", False, 0.0),
-        ("still, forgetting", True, None),
-        ("still, no forgetting", True, 0.0),
-    ):
+    if n:
+        print(f"\n3. drift, robust_archer, trials 50-300 within 5 cm ({n} sessions)")
+    for label, still, alpha in DRIFT_ROWS if n else ():
         distances = np.array(
             Parallel(n_jobs=args.jobs)(delayed(drift_session)(i, still, alpha) for i in range(n))
         )
