@@ -14,6 +14,9 @@ system, against that trial's target), as in ``bench_robot.py``. Three tables:
 3. **Drift.** The ``drift`` preset (drag; bow speed −5 % linearly and a cross-wind turning
    −1.5 → +1.5 m/s over 300 trials; observation noise 1 cm) and the same task held still:
    the share of trials 50–300 within 5 cm, with and without forgetting.
+4. **Stationary scenarios.** ``robust_archer``'s first hit on six benchmark scenarios of 60
+   trials, with and without forgetting: on a system that does not change it should lose
+   nothing.
 
 Run from the source checkout (``--jobs`` joblib workers; the figures go to ``--figures``):
 
@@ -37,7 +40,7 @@ from archer.learners.robust import RobustARCHER
 from archer.runs.schedule import run_schedule
 from archer.runs.seeds import session_seeds
 from archer.tasks.changing import ChangingArchery
-from archer.tasks.noise import core_task
+from archer.tasks.noise import core_task, noiseless_outcome
 from archer.tasks.presets import make_task
 
 ROOT, OLD_TRIALS, AFTER, RADIUS = 2024, 30, 20, 0.05
@@ -59,6 +62,7 @@ DRIFT_ROWS = (
     ("still, forgetting", True, None),
     ("still, no forgetting", True, 0.0),
 )
+STATIONARY = ("paper", "far_start", "drag_wind", "obs_3cm_ctrl", "bow_2pct", "target_10m")
 TITLES = (
     f"1. new target on the face after {OLD_TRIALS} trials",
     f"2. face moved to 2-4 m after {OLD_TRIALS} trials at 2.2 m",
@@ -117,6 +121,20 @@ def drift_session(i: int, still: bool, alpha: float | None) -> np.ndarray:
     return out.true_distances
 
 
+def stationary_first_hit(scenario: str, i: int, alpha: float | None) -> int:
+    """Table 4: the first trial whose commanded θ hits within 5 cm on the truth (61: none)."""
+    seeds = session_seeds(ROOT, scenario, i)
+    task = make_task(scenario, seeds.task)
+    options = {} if alpha is None else {"change_alpha": alpha}
+    learner = learner_entry("robust_archer").build(task.theta0, seed=seeds.learner, **options)
+    for t in range(60):
+        theta = learner.ask()
+        if noiseless_outcome(task, theta).distance < RADIUS:
+            return t + 1
+        learner.tell(theta, task.evaluate(theta).feedback)
+    return 61
+
+
 def describe(firsts: np.ndarray) -> str:
     """median, share hit on the 1st trial, by the 2nd, by the 3rd, mean (a miss counts AFTER+1)."""
     return (
@@ -140,6 +158,23 @@ def tables(sessions: int, jobs: int) -> dict[str, dict[str, np.ndarray]]:
             print(f"{row:<26} {describe(firsts[:, column])}", flush=True)
             column += 1
     return out
+
+
+def stationary(sessions: int, jobs: int) -> None:
+    """Table 4: robust_archer's mean first hit on the stationary benchmark scenarios, with and
+    without its forgetting, and the share of sessions whose first hit is the same."""
+    print(f"\n4. stationary scenarios, robust_archer, first hit ({sessions} sessions)")
+    print(f"{'':<14} {'forgetting':>10} {'without':>8} {'same':>6}")
+    for scenario in STATIONARY:
+        a, b = (
+            np.array(
+                Parallel(n_jobs=jobs)(
+                    delayed(stationary_first_hit)(scenario, i, alpha) for i in range(sessions)
+                )
+            )
+            for alpha in (None, 0.0)
+        )
+        print(f"{scenario:<14} {a.mean():>10.2f} {b.mean():>8.2f} {np.mean(a == b):>6.0%}")
 
 
 def figures(folder: Path, firsts: dict[str, dict[str, np.ndarray]], drift: dict[str, Any]) -> None:
@@ -182,6 +217,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sessions", type=int, default=1000, help="sessions per row, tables 1-2")
     parser.add_argument("--drift-sessions", type=int, default=1000, help="sessions, table 3")
+    parser.add_argument(
+        "--stationary-sessions", type=int, default=100, help="sessions per scenario, table 4"
+    )
     parser.add_argument("--jobs", type=int, default=1, help="joblib workers")
     parser.add_argument("--figures", type=Path, default=None, help="folder for the figures")
     args = parser.parse_args()
@@ -199,6 +237,8 @@ def main() -> None:
         within = distances[:, 49:] < RADIUS
         worst = np.min(np.mean(within, axis=1))
         print(f"{label:<22} {np.mean(within):>7.2%}  (worst session {worst:.1%})", flush=True)
+    if args.stationary_sessions:
+        stationary(args.stationary_sessions, args.jobs)
     print(f"\n({time.perf_counter() - start:.0f} s)")
     if args.figures is not None:
         figures(args.figures, firsts, {k: v for k, v in drift.items() if k.startswith("drift")})
