@@ -76,11 +76,11 @@ def test_from_history_marks_the_old_trials_and_starts_at_the_closest():
 
 
 def test_from_history_gives_robust_archer_a_model_of_the_old_trials():
-    """The old trials end in a converged cluster; their model must still span θ."""
-    history = converged(trials=30).history
-    learner = RobustARCHER.from_history(history.thetas, history.feedback, [0.2, -0.1], seed=1)
-    theta = learner.ask()
-    assert np.linalg.norm(ArcheryTask().evaluate(theta).feedback - [0.2, -0.1]) < 0.05
+    """The old trials end in a converged cluster, which alone spans no direction: without the
+    prior J of one fit of all old trials, the face moved to 3 m takes 4 to 6 trials."""
+    history = converged(trials=30, seed=3).history
+    learner = RobustARCHER.from_history(history.thetas, history.feedback, seed=1)
+    assert run_session(ArcheryTask(distance=3.0), learner, 6).first_hit(0.05) <= 3
 
 
 @pytest.mark.parametrize(
