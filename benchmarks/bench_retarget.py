@@ -82,7 +82,10 @@ def after_change(i: int) -> list[int]:
         extra = {"phases": 2} if name == "moving_target" else {}
         core = core_task(make_task(name, seeds.task, every=OLD_TRIALS, **extra))
         assert isinstance(core, ChangingArchery)
-        after = {"targets": [core.target_at(OLD_TRIALS)], "distances": [core._distance(OLD_TRIALS)]}
+        after = {
+            "targets": [core.target_at(OLD_TRIALS)],
+            "distances": [core.distance_at(OLD_TRIALS)],
+        }
         for row in rows:
             task = ChangingArchery(**after)
             if row in ("memory", "same learner", "no forgetting"):  # the old learner goes on

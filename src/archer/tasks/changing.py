@@ -128,11 +128,14 @@ class ChangingArchery:
         """The desired hit at ``trial``, relative to the face centre."""
         return self.targets[min(self.phase(trial), len(self.targets) - 1)].copy()
 
+    def distance_at(self, trial: int) -> float:
+        """The face distance at ``trial``, metres."""
+        return float(self.distances[min(self.phase(trial), len(self.distances) - 1)])
+
     def system_at(self, trial: int) -> ArcheryTask | DragArcheryTask:
         """The plain archery task of ``trial``: its face distance, speed factor, wind and height."""
-        p = self.phase(trial)
         fields: dict[str, Any] = {
-            "distance": float(self.distances[min(p, len(self.distances) - 1)]),
+            "distance": self.distance_at(trial),
             "target_height": self.height.at(trial),
             "hand_gain": self.speed.at(trial),
             "start": tuple(self.theta0),
@@ -149,7 +152,7 @@ class ChangingArchery:
             return []
         out = []
         for t in range(self.every, trials, self.every):
-            moved = self._distance(t) != self._distance(t - 1)
+            moved = self.distance_at(t) != self.distance_at(t - 1)
             if moved or not np.array_equal(self.target_at(t), self.target_at(t - 1)):
                 out.append((t, moved))
         return out
@@ -181,9 +184,6 @@ class ChangingArchery:
             distance=np.array([o.distance for o in outs]),
             reached=np.array([o.reached for o in outs]),
         )
-
-    def _distance(self, trial: int) -> float:
-        return float(self.distances[min(self.phase(trial), len(self.distances) - 1)])
 
 
 def _ramp(value: RampLike, name: str) -> Ramp:
