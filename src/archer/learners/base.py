@@ -303,8 +303,9 @@ class Learner(ABC):
         """Update internal state after a failed trial (default: nothing)."""
 
     def _retargeted(self) -> None:  # noqa: B027 - optional hook
-        """Update what depends on the target or on trials the learner did not see told (default:
-        nothing; the distances and ``best`` are already recomputed)."""
+        """Update what depends on the target, after :meth:`retarget` or after
+        :meth:`from_history` loaded trials (default: nothing; the distances and ``best`` are
+        already recomputed)."""
 
     def _extra_state(self) -> dict[str, Any]:
         return {}

@@ -199,8 +199,9 @@ class RobustARCHERConfig:
             has no previous estimate and uses a negligible λ = 1e-10 towards zero instead.
         min_conditioning: σ_min / σ_max of J under which the model counts as ill-posed.
         change_alpha: false-alarm level of the change detector that forgets trials older than
-            a change of the system (:mod:`~archer.learners.forgetting`); 1e-3 [ours] forgets
-            nothing on a stationary system in about 999 of 1,000 tests; 0 never forgets.
+            a change of the system (:mod:`~archer.learners.forgetting`); 1e-3 [ours]: on a
+            stationary system at most about 1 test in 1,000 forgets anything (a Bonferroni
+            bound); 0 never forgets.
     """
 
     probe_scale: float = 0.5
