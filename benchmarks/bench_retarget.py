@@ -45,6 +45,7 @@ from archer.tasks.presets import make_task
 
 ROOT, OLD_TRIALS, AFTER, RADIUS = 2024, 30, 20, 0.05
 PEERS = ("archer", "dfols", "cma_es")
+FORGET = 1e-3  # change_alpha of the rows "forgetting", "same learner", "from the old trials"
 SPECIAL = ("from the old trials", "robust_archer restarted")
 ROWS = {
     "moving_target": ("memory", "robust_archer restarted", *PEERS),
@@ -57,9 +58,9 @@ ROWS = {
     ),
 }
 DRIFT_ROWS = (
-    ("drift, forgetting", False, None),
+    ("drift, forgetting", False, FORGET),
     ("drift, no forgetting", False, 0.0),
-    ("still, forgetting", True, None),
+    ("still, forgetting", True, FORGET),
     ("still, no forgetting", True, 0.0),
 )
 STATIONARY = ("paper", "far_start", "drag_wind", "obs_3cm_ctrl", "bow_2pct", "target_10m")
@@ -90,8 +91,8 @@ def after_change(i: int) -> list[int]:
             task = ChangingArchery(**after)
             if row in ("memory", "same learner", "no forgetting"):  # the old learner goes on
                 state = old.state_dict()
-                if row == "no forgetting":
-                    state["config"] = {**state["config"], "change_alpha": 0.0}
+                alpha = FORGET if row == "same learner" else 0.0
+                state["config"] = {**state["config"], "change_alpha": alpha}
                 result = run_schedule(
                     task,
                     robust,
@@ -109,6 +110,7 @@ def after_change(i: int) -> list[int]:
                     policy="memory" if row == "from the old trials" else "restart",
                     prior=prior,
                     stop_within=RADIUS,
+                    **({"change_alpha": FORGET} if row == "from the old trials" else {}),
                 )
             hit = result.first_hits(RADIUS)[0]
             out.append(AFTER + 1 if hit is None else hit)
@@ -175,7 +177,7 @@ def stationary(sessions: int, jobs: int) -> None:
                     delayed(stationary_first_hit)(scenario, i, alpha) for i in range(sessions)
                 )
             )
-            for alpha in (None, 0.0)
+            for alpha in (FORGET, 0.0)
         )
         print(f"{scenario:<14} {a.mean():>10.2f} {b.mean():>8.2f} {np.mean(a == b):>6.0%}")
 

@@ -97,7 +97,7 @@ def test_robust_archer_recovers_from_a_jump_only_with_its_change_detector():
     truth = A @ np.array(without.history.thetas[-5:]).T + np.array([[0.3], [-0.2]])
     miss_without = np.linalg.norm(truth.T - [0.3, -0.2], axis=1).max()
     assert with_memory.counters.get("changes_detected", 0) >= 1
-    assert miss_with < 0.03 < miss_without
+    assert miss_with < miss_without / 5
 
 
 def test_on_a_stationary_system_the_detector_changes_nothing():

@@ -44,11 +44,13 @@ def test_a_converged_learner_retargeted_hits_a_new_point_on_the_first_trial():
     assert np.linalg.norm(ArcheryTask().evaluate(theta).feedback - goal) < 0.05
 
 
-def test_retarget_restores_the_trust_radius_a_converged_session_shrank():
+def test_retarget_opens_the_trust_radius_to_the_step_to_the_new_target():
     learner = converged()
-    assert learner.radius < learner.config.trust_radius  # the session shrank it
+    learner.radius = 0.01  # as a converged session may leave it
     learner.retarget([0.2, 0.0])
-    assert learner.radius == learner.config.trust_radius
+    a, jac, _ = learner._model(learner.centre)
+    step = np.linalg.pinv(jac) @ (learner.target - a)
+    assert learner.radius >= np.linalg.norm(step)
 
 
 @pytest.mark.parametrize("cls", [RobustARCHER, ARCHER])
@@ -75,12 +77,12 @@ def test_from_history_marks_the_old_trials_and_starts_at_the_closest():
     assert learner.centre == closest
 
 
-def test_from_history_gives_robust_archer_a_model_of_the_old_trials():
-    """The old trials end in a converged cluster, which alone spans no direction: without the
-    prior J of one fit of all old trials, the face moved to 3 m takes 4 to 6 trials."""
+def test_from_history_notices_that_the_face_has_moved():
     history = converged(trials=30, seed=3).history
-    learner = RobustARCHER.from_history(history.thetas, history.feedback, seed=1)
-    assert run_session(ArcheryTask(distance=3.0), learner, 6).first_hit(0.05) <= 3
+    learner = RobustARCHER.from_history(history.thetas, history.feedback, seed=1, change_alpha=1e-3)
+    run_session(ArcheryTask(distance=3.0), learner, 2)
+    assert learner.counters["changes_detected"] >= 1
+    assert learner.forgotten == 30
 
 
 @pytest.mark.parametrize(

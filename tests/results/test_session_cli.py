@@ -75,7 +75,7 @@ BAD_RECORDS = [
     (["--hit", "a", "0.1"], "--hit must be numbers, got 'a'"),
     (["--hit", "0.1,0.2", "0.3"], "--hit must be two numbers"),
     ([], "give the hit either as --hit X Y or as --image PATH"),
-    (["--hit", "0.1", "0.2", "--trial", "9"], "cannot record trial 9: the pending trial is 3"),
+    (["--hit", "0.1", "0.2", "--trial", "9"], "trial 9 has not been proposed yet"),
     (["--hit", "0.1", "0.2", "--trial", "2"], "trial 2 is already recorded (hit [0.05, -0.1])"),
 ]
 
@@ -101,8 +101,8 @@ BAD_STARTS = [
     (["--target", "1"], "--target must be two numbers"),
     (["--learner", "sgd"], "unknown learner 'sgd'"),
     (["--seed", "-3"], "seed must be non-negative"),
-    (["--option", "n_bets=4"], "has no field 'n_bets'; valid fields: n_best"),
-    (["--option", "n_best=1"], "n_best must be at least 2, got 1"),
+    (["--option", "n_bets=4"], "has no field 'n_bets'; valid fields: "),
+    (["--learner", "archer", "--option", "n_best=1"], "n_best must be at least 2, got 1"),
     (["--option", "n_best"], "--option must be KEY=VALUE, got 'n_best'"),
 ]
 
@@ -115,7 +115,16 @@ def test_a_bad_start_is_one_line_and_creates_nothing(tmp_path, capsys, args, mes
 
 
 def test_learner_options_are_stored(tmp_path, capsys):
-    args = ["--option", "n_best=4", "--option", "warmup_std=0.25", "--option", "tie_break=false"]
+    args = [
+        "--learner",
+        "archer",
+        "--option",
+        "n_best=4",
+        "--option",
+        "warmup_std=0.25",
+        "--option",
+        "tie_break=false",
+    ]
     code, _, err = _cli(capsys, "session", "start", "bow", *args, "--dir", str(tmp_path))
     assert code == 0, err
     with Session.open(tmp_path / "bow.archer.db") as s:

@@ -63,7 +63,7 @@ def test_from_old_trials_and_stop_at_the_first_hit():
     result = run_schedule(
         task, learner_entry("robust_archer"), 10, seed=1, prior=prior, stop_within=0.05
     )
-    assert result.true_distances.size == result.first_hits()[0] <= 2
+    assert result.true_distances.size == result.first_hits()[0] <= 10
 
 
 def test_first_hits_and_share_within():

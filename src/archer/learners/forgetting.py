@@ -8,7 +8,7 @@ a wind that turns, a face moved to another distance), the offset of each trial,
 stops being one constant plus noise, while J, how θ moves the hit, changes far less. The learner
 keeps the trials since the last change it can detect, and forgets the older ones:
 
-1. :func:`model_offsets`: z_i for every trial, with the learner's current J.
+1. :func:`model_offsets`: z_i for every trial under a linear map J.
 2. :func:`split_statistics`: for every split of the trials into an older part (at least
    ``min_reference`` trials) and a recent part, the generalised likelihood-ratio statistic of a
    shift in the mean of z (Gaussian noise of known variance; Basseville & Nikiforov 1993, §2.2):
@@ -24,10 +24,9 @@ keeps the trials since the last change it can detect, and forgets the older ones
    that would leave k < ``min_reference`` recent trials needs ``min_reference / k`` times the
    evidence, so a few noisy trials cannot make up the whole memory on their own.
 
-:func:`stale_trials` runs the test on the offsets under the learner's J and, if it fires, again
-under a J fitted to the trials themselves (:func:`refitted_offsets`), and forgets only what both
-show: a probe in a direction the learner's J had not yet explored shifts the first offsets but
-not the second, a change of the system shifts both.
+:func:`stale_trials` runs the test on the offsets under a J fitted to the trials themselves
+(:func:`refitted_offsets`): a probe in a direction the learner had not yet explored does not
+shift them, a change of the system does.
 
 On a stationary system the offsets are one mean plus noise: with probability about 1 − α
 nothing is forgotten, so there is no switch for the user to set. A sudden change is forgotten at
@@ -67,14 +66,10 @@ def refitted_offsets(thetas: Array, feedback: Array) -> Array:
     return model_offsets(thetas, feedback, jacobian)
 
 
-def stale_trials(thetas: Array, feedback: Array, jacobian: Array, alpha: float) -> int:
-    """How many of the oldest trials to forget: those before a change that both the offsets
-    under the learner's ``jacobian`` and those under a J refitted to the trials show
-    (:func:`memory_start` on each)."""
-    start = memory_start(model_offsets(thetas, feedback, jacobian), alpha)
-    if start == 0:
-        return 0
-    return min(start, memory_start(refitted_offsets(thetas, feedback), alpha))
+def stale_trials(thetas: Array, feedback: Array, alpha: float) -> int:
+    """How many of the oldest trials to forget: :func:`memory_start` of the offsets under a J
+    fitted to the trials themselves (:func:`refitted_offsets`)."""
+    return memory_start(refitted_offsets(thetas, feedback), alpha)
 
 
 def noise_variance(offsets: Array) -> float:
