@@ -25,9 +25,14 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 6. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
    Δ below its distance from the centre; nothing non-finite enters the state.
 
+7. **Forgetting**: trials older than a change of the system that the change detector of
+   :mod:`~archer.learners.forgetting` finds are left out of every fit; on a stationary system
+   nothing is.
+
 Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``noise_limited``,
-``centre_kept``, ``failed_trials``. :attr:`RobustARCHER.stationary` says when the centre is a
-stationary point of ‖r − r_T‖² that does not reach the target (more outputs than inputs).
+``centre_kept``, ``failed_trials``, ``changes_detected``. :attr:`RobustARCHER.stationary` says
+when the centre is a stationary point of ‖r − r_T‖² that does not reach the target (more
+outputs than inputs).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from scipy.optimize import nnls
 
 from archer._validation import Array, brief
 from archer.learners.base import Learner
+from archer.learners.forgetting import stale_trials
 
 _RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
 _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
@@ -259,11 +265,19 @@ class RobustARCHERConfig:
         scale: s, the length in θ of the first probes and the first trust radius: a positive
             number, one per component of θ, or ``None`` for DFO-LS's default
             0.1·max(‖θ₀‖∞, 1) [CFMR19]. Every other length in θ is a multiple of it.
+        change_alpha: false-alarm level of the change detector that forgets the trials older
+            than a change of the system (:mod:`~archer.learners.forgetting`); 1e-3 [ours] is
+            the level of the drift benchmark (docs/retargeting.md); 0 (the default for now)
+            never forgets: in a noise-free converging session the detector also fires on the
+            curvature the local fit cannot explain and takes away trials that fit needs.
     """
 
     scale: float | tuple[float, ...] | None = None
+    change_alpha: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.change_alpha < 1:
+            raise ValueError(f"change_alpha must be in [0, 1), got {self.change_alpha!r}")
         if self.scale is None:
             return
         values = np.atleast_1d(np.asarray(self.scale, dtype=float))
@@ -285,6 +299,7 @@ class RobustARCHER(Learner):
 
     Config: ClassVar[type] = RobustARCHERConfig
     name: ClassVar[str] = "robust_archer"
+    reuses_history: ClassVar[bool] = True
     config: RobustARCHERConfig
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -299,6 +314,7 @@ class RobustARCHER(Learner):
         self._geometry_due = False
         self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
         self._cache: tuple[Array, Array] | None = None
+        self.forgotten = 0  # trials before this one are older than the last detected change
 
     def _scale(self) -> Array:
         d, scale = self.theta0.size, self.config.scale
@@ -391,10 +407,20 @@ class RobustARCHER(Learner):
     def _local(self, centre: int) -> tuple[Array, Array, Array]:
         """The 5(d + 1) trials nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
         x_all, feedback_all = self._arrays()
-        x = x_all - x_all[centre]
+        start = self._memory_start()  # forget what a change of the system made stale
+        x = x_all[start:] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
         order = nearest(gaps, 5 * (x.shape[1] + 1))
-        return x[order], feedback_all[order], gaps[order]
+        return x[order], feedback_all[start:][order], gaps[order]
+
+    def _memory_start(self) -> int:
+        """The first trial since the last change of the system (:func:`stale_trials`); cached."""
+        key = ("memory", 0, self.n_told)
+        if key not in self._fits:
+            x, feedback = self._arrays()
+            self._store(key, stale_trials(x, feedback, self.config.change_alpha))
+        start: int = self._fits[key]
+        return start
 
     def _noise(self, centre: int) -> tuple[float, float]:
         """(σ̂², ĉ²) read around trial ``centre``: :func:`noise_model` of the leave-one-out
@@ -432,6 +458,7 @@ class RobustARCHER(Learner):
         pending, self._pending = self._pending, None
         if self.n_told < 2:
             return
+        self._notice_change()
         self._update_centre()
         _, _, self.sigma2 = self._model(self.centre)
         if pending is None or not np.array_equal(theta, pending["theta"]):
@@ -453,6 +480,30 @@ class RobustARCHER(Learner):
         if new_radius != self.radius:
             self._count("trust_shrink" if new_radius < self.radius else "trust_grow")
         self.radius = new_radius
+
+    def _notice_change(self) -> None:
+        """A change of the system detected (more trials forgotten than before): the trust radius
+        learned on the old system starts again from 1 (``changes_detected``)."""
+        start = self._memory_start()
+        if start > self.forgotten:
+            self._count("changes_detected")
+            self.radius = max(self.radius, 1.0)
+        self.forgotten = start
+
+    def _retargeted(self) -> None:
+        """A new target or old trials. Old trials alone: centre on the one closest to the
+        target; otherwise the centre stays where the model is best known. The trust radius is
+        raised to the Gauss–Newton step to the new target (a converged session has shrunk it),
+        so the first step is not cut."""
+        if self._distances and self.n_prior == self.n_told:
+            self.centre = int(np.argmin(self._distances))
+        self.radius = max(self.radius, 1.0)
+        if self.target is not None and self.n_told > self._warmup_size():
+            a, jac, _ = self._model(self.centre)
+            step = np.linalg.pinv(jac, rcond=_RCOND) @ (self.target - a)
+            self.radius = max(self.radius, float(np.linalg.norm(step)) * (1 + _TIE))
+        self._pending = None
+        self._cache = None
 
     def _update_centre(self) -> None:
         """The centre: of the current centre, the newest trial and the best one, the trial whose
@@ -494,6 +545,7 @@ class RobustARCHER(Learner):
             "frame": None if self._frame is None else self._frame.tolist(),
             "pending": pending,
             "geometry_due": self._geometry_due,
+            "forgotten": self.forgotten,
         }
 
     def _load_extra_state(self, extra: dict[str, Any]) -> None:
@@ -508,3 +560,4 @@ class RobustARCHER(Learner):
             pending = {**pending, "theta": np.array(pending["theta"], dtype=float)}
         self._pending = pending
         self._geometry_due = bool(extra["geometry_due"])
+        self.forgotten = int(extra.get("forgotten", 0))

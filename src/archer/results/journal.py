@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike
 from archer._validation import Array, brief, positive, short, vector
 from archer.learners.base import Best, Learner
 from archer.learners.options import make_config
-from archer.learners.registry import learner_class, make_learner
+from archer.learners.registry import learner_class, learner_entry, make_learner
 from archer.results.export import refuse_same_file, write_trials_csv
 from archer.results.store import TrialRow
 from archer.tasks.geometry import DEFAULT_THETA0
@@ -125,6 +125,7 @@ class Session:
         seed: int | None = None,
         *,
         timeout: float = 5.0,
+        prior: Session | None = None,
         **options: Any,
     ) -> Session:
         """Create a new session journal at ``path`` and store its first θ.
@@ -139,6 +140,10 @@ class Session:
             seed: the learner's seed (a non-negative int); ``None`` draws fresh entropy and
                 stores it, so a resumed session stays reproducible.
             timeout: seconds to wait for another process's write lock.
+            prior: an older session whose recorded trials this one starts from
+                (:meth:`Learner.from_history`); they are copied in as its first trials and
+                marked as prior (:attr:`n_prior`), and θ₀ defaults to the one closest to
+                the target. A journal of another task shape is refused.
             **options: the learner's hyper-parameters (e.g. ``n_best=4``).
         """
         path = Path(path)
@@ -150,11 +155,20 @@ class Session:
             seed = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
             raise TypeError(f"seed must be a non-negative int or None, got {seed!r}")
-        theta0 = DEFAULT_THETA0 if theta0 is None else theta0
-        if isinstance(learner, type) and issubclass(learner, Learner):
-            built = learner(theta0, target, seed=int(seed), **options)
+        old = [] if prior is None else _prior_trials(prior, theta0, target)
+        if old:
+            kind, fixed = (learner, {}) if isinstance(learner, type) else _registered(learner)
+            thetas, feedback = np.array([t.theta for t in old]), np.array([t.feedback for t in old])
+            built = kind.from_history(
+                thetas, feedback, target, theta0=theta0, seed=int(seed), **{**fixed, **options}
+            )
+        elif isinstance(learner, type) and issubclass(learner, Learner):
+            built = learner(
+                DEFAULT_THETA0 if theta0 is None else theta0, target, seed=int(seed), **options
+            )
         else:
-            built = make_learner(learner, theta0, target, seed=int(seed), **options)
+            start = DEFAULT_THETA0 if theta0 is None else theta0
+            built = make_learner(learner, start, target, seed=int(seed), **options)
         try:
             state = built.state_dict()
             config = {
@@ -165,10 +179,16 @@ class Session:
                 "seed": int(seed),
                 "options": state["config"],
             }
+            if prior is not None:
+                config["prior"] = {"journal": str(prior.path), "trials": len(old)}
             theta = built.ask()
         finally:
             _close(built)
-        _new_journal(path, config, [], _dumps(theta.tolist()), _without_history(state), timeout)
+        rows = [
+            (_dumps(t.theta.tolist()), _dumps(t.feedback.tolist()), t.recorded_at, t.recorded_at)
+            for t in old
+        ]
+        _new_journal(path, config, rows, _dumps(theta.tolist()), _without_history(state), timeout)
         return cls.open(path, timeout=timeout)
 
     @classmethod
@@ -258,6 +278,55 @@ class Session:
         self._expected = number + 1
         return nxt
 
+    def retarget(self, new_target: ArrayLike) -> Array:
+        """Aim at ``new_target`` from the pending trial on; return its new θ (already stored).
+
+        The learner keeps every trial and its model (:meth:`Learner.retarget`); the pending θ,
+        proposed for the old target and not yet executed, is replaced. The journal keeps each
+        retarget with the trial it came before, so that :meth:`undo` can replay it.
+
+        Raises:
+            ValueError: the target is not finite or not of the feedback's size (nothing is
+                written).
+            TypeError: the learner cannot be aimed anew.
+        """
+        with self._write():
+            pending = self._pending()
+            learner = self._rebuild(pending, self._rows())
+            try:
+                learner.retarget(new_target)
+                assert learner.target is not None
+                state = _without_history(learner.state_dict())
+                nxt = learner.ask()
+            finally:
+                _close(learner)
+            config = {
+                **self.config,
+                "retargets": [
+                    *self.config.get("retargets", []),
+                    [pending.number, learner.target.tolist()],
+                ],
+            }
+            self._conn.execute("UPDATE session SET config = ? WHERE id = 1", (_dumps(config),))
+            self._conn.execute(
+                "UPDATE trials SET theta = ?, state = ?, proposed_at = ? WHERE trial = ?",
+                (_dumps(nxt.tolist()), _dumps(state), _now(), pending.number),
+            )
+        self.config = config
+        self._expected = pending.number
+        return nxt
+
+    @property
+    def n_prior(self) -> int:
+        """How many of the first trials came from an older session (``create(prior=...)``)."""
+        return int(self.config.get("prior", {}).get("trials", 0))
+
+    def _retarget_before(self, learner: Learner, number: int) -> None:
+        """Replay the retargets the journal holds for the trial ``number``."""
+        for at, target in self.config.get("retargets", []):
+            if at == number:
+                learner.retarget(target)
+
     def undo(self, *, trial: int | None = None) -> Trial:
         """Remove the last recorded trial; its θ becomes the pending θ again.
 
@@ -274,16 +343,23 @@ class Session:
             pending = self._pending().number
             if pending == 1:
                 raise ValueError(f"nothing to undo in {self.path}: no trial has been recorded yet")
+            if pending - 1 <= self.n_prior:
+                raise ValueError(
+                    f"nothing to undo in {self.path}: trial {pending - 1} is a prior trial of "
+                    f"{self.config['prior']['journal']}"
+                )
             expected = pending - 1 if trial is None else trial
             _check_number(expected, pending, self.path)
             _check_expected("undo", expected, pending - 1, pending)
             rows = self._rows()
             removed = self._recorded()[-1]
-            learner = self._fresh()
+            learner = _fresh(self.config, rows)
             try:
-                for number, theta_text, fb_text, _ in rows[:-1]:
+                for number, theta_text, fb_text, _ in rows[self.n_prior : -1]:
+                    self._retarget_before(learner, number)
                     theta = self._theta(learner, theta_text, number)
                     learner.tell(theta, self._load(fb_text, f"the feedback of trial {number}"))
+                self._retarget_before(learner, pending - 1)
                 state = _without_history(learner.state_dict())
                 self._theta(learner, rows[-1][1], pending - 1)
             finally:
@@ -353,9 +429,6 @@ class Session:
         return path
 
     # ------------------------------------------------------------------ internals
-    def _fresh(self) -> Learner:
-        return _fresh(self.config)
-
     def _rebuild(self, pending: _Pending, rows: list[tuple[int, str, str, str]]) -> Learner:
         """The learner from the pending state and the recorded rows, having asked the pending
         θ again (it must be the stored one, bit for bit)."""
@@ -472,11 +545,47 @@ class Session:
             )
 
 
-def _fresh(config: dict[str, Any]) -> Learner:
-    """The learner as :meth:`Session.create` built it, before its first ``ask``."""
+def _fresh(config: dict[str, Any], rows: list[tuple[int, str, str, str]]) -> Learner:
+    """The learner as :meth:`Session.create` built it, before its first ``ask`` (from the prior
+    trials among ``rows``, if the session has any)."""
     cls = learner_class(config["learner"], config.get("learner_class"))
     options: Any = make_config(cls.Config, config["options"])
-    return cls(config["theta0"], config["target"], seed=config["seed"], config=options)
+    n_prior = int(config.get("prior", {}).get("trials", 0))
+    if not n_prior:
+        return cls(config["theta0"], config["target"], seed=config["seed"], config=options)
+    thetas = [json.loads(r[1]) for r in rows[:n_prior]]
+    feedback = [json.loads(r[2]) for r in rows[:n_prior]]
+    return cls.from_history(
+        thetas,
+        feedback,
+        config["target"],
+        theta0=config["theta0"],
+        seed=config["seed"],
+        config=options,
+    )
+
+
+def _registered(name: str) -> tuple[type[Learner], dict[str, Any]]:
+    """The class and fixed hyper-parameters of the registry's learner ``name``."""
+    entry = learner_entry(name)
+    return entry.cls, entry.options
+
+
+def _prior_trials(
+    prior: Session, theta0: ArrayLike | None, target: ArrayLike | None
+) -> list[Trial]:
+    """The recorded trials of ``prior``, refused if it has none or another task shape."""
+    trials = prior.trials
+    if not trials:
+        raise ValueError(f"{prior.path} has no recorded trial to start from")
+    d, m = trials[0].theta.size, trials[0].feedback.size
+    for name, value, size in (("theta0", theta0, d), ("target", target, m)):
+        if value is not None and np.size(value) != size:
+            raise ValueError(
+                f"{prior.path} is another task's journal: its trials have {size} values of "
+                f"{'θ' if name == 'theta0' else 'feedback'}, the new {name} has {np.size(value)}"
+            )
+    return trials
 
 
 def _ask_stored(learner: Learner, theta_text: str, number: int, path: Path) -> Array:
@@ -526,7 +635,7 @@ def upgrade_journal(path: str | os.PathLike[str], *, timeout: float = 5.0) -> Pa
     if Path(f"{path}-wal").exists():
         raise JournalError(f"cannot upgrade {path}: another process has it open; try again")
     *recorded, pending = rows
-    learner = _fresh(config)
+    learner = _fresh(config, [])  # a format 1 journal has no prior trials
     try:
         for number, theta_text, fb_text, _, _ in recorded:
             theta = _ask_stored(learner, theta_text, number, path)
