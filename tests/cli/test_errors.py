@@ -7,7 +7,7 @@ import sqlite3
 import pytest
 
 import archer.cli
-from archer.cli import main, one_line
+from archer.cli import one_line
 from archer.runs.sweep import sweep
 
 STUDY = {
@@ -20,15 +20,6 @@ STUDY = {
 }
 
 
-def _cli(capsys, *args: str) -> tuple[int, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
-
-
 @pytest.mark.parametrize(
     "error, words",
     [
@@ -38,28 +29,28 @@ def _cli(capsys, *args: str) -> tuple[int, str]:
         (FileNotFoundError(2, "No such file or directory", "x.toml"), "x.toml"),
     ],
 )
-def test_each_error_kind_is_one_line_and_exit_1(monkeypatch, capsys, error, words):
+def test_each_error_kind_is_one_line_and_exit_1(monkeypatch, cli, error, words):
     def failing(**kwargs):
         raise error
 
     monkeypatch.setattr(archer.cli, "app", failing)
-    code, err = _cli(capsys)
+    code, _, err = cli()
     assert code == 1 and err.startswith("archer: error: ") and words in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
-def test_an_image_library_error_is_one_line(monkeypatch, capsys):
+def test_an_image_library_error_is_one_line(monkeypatch, cli):
     cv2 = pytest.importorskip("cv2")
 
     def failing(**kwargs):
         cv2.imwrite("out.txt", __import__("numpy").zeros((2, 2), dtype="uint8"))
 
     monkeypatch.setattr(archer.cli, "app", failing)
-    code, err = _cli(capsys)
+    code, _, err = cli()
     assert code == 1 and "image library" in err and len(err.strip().splitlines()) == 1
 
 
-def test_a_damaged_results_store_is_one_line_naming_it(tmp_path, capsys):
+def test_a_damaged_results_store_is_one_line_naming_it(tmp_path, cli):
     store = tmp_path / "s.sqlite"
     sweep(STUDY, store, backend="sequential")
     data = bytearray(store.read_bytes())
@@ -68,7 +59,7 @@ def test_a_damaged_results_store_is_one_line_naming_it(tmp_path, capsys):
     data[5 * page : len(data) - page] = b"\xa5" * (len(data) - 6 * page)
     store.write_bytes(bytes(data))
     for args in (["export", str(store), str(tmp_path / "t.csv")], ["report", str(store)]):
-        code, err = _cli(capsys, *args)
+        code, _, err = cli(*args)
         assert code == 1 and len(err.strip().splitlines()) == 1, err
         assert "malformed" in err or "not a database" in err or "damaged" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.sqlite"]

@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 from archer import Session
-from archer.cli import main
 
 STUDY = """name = "g"
 root_seed = 1
@@ -20,15 +19,6 @@ name = "archer"
 [[tasks]]
 preset = "paper"
 """
-
-
-def cli(capsys, *args: str) -> tuple[int, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
@@ -83,28 +73,28 @@ def world(template, tmp_path, monkeypatch):
         (["session", "record", "gs", "--hit", "0", "0"], "not an archer session journal"),
     ],
 )
-def test_a_refused_output_changes_no_file(world, capsys, args, message):
+def test_a_refused_output_changes_no_file(world, cli, args, message):
     (world / "sub").mkdir()
     before = snapshot(world)
-    code, err = cli(capsys, *args)
+    code, _, err = cli(*args)
     assert code == 1
     assert message in err and len(err.strip().splitlines()) == 1, err
     assert snapshot(world) == before
 
 
-def test_reading_any_store_creates_no_file(world, capsys):
+def test_reading_any_store_creates_no_file(world, cli):
     before = snapshot(world)
-    code, err = cli(capsys, "export", "g.sqlite", "t.csv")
+    code, _, err = cli("export", "g.sqlite", "t.csv")
     assert code == 0, err
     after = snapshot(world)
     assert set(after) - set(before) == {"t.csv"}
     assert all(after[k] == v for k, v in before.items())
 
 
-def test_export_to_a_missing_folder_names_the_target(world, capsys):
+def test_export_to_a_missing_folder_names_the_target(world, cli):
     before = snapshot(world)
-    code, err = cli(capsys, "export", "g.sqlite", "nowhere/t.csv")
+    code, _, err = cli("export", "g.sqlite", "nowhere/t.csv")
     assert code == 1 and "nowhere/t.csv" in err and ".tmp" not in err, err
-    code, err = cli(capsys, "session", "export", "u", "--csv", "nowhere/u.csv")
+    code, _, err = cli("session", "export", "u", "--csv", "nowhere/u.csv")
     assert code == 1 and "nowhere/u.csv" in err and ".tmp" not in err, err
     assert snapshot(world) == before

@@ -5,21 +5,11 @@ from __future__ import annotations
 import pytest
 
 from archer import ARCHER, PoWER, Session, run_session
-from archer.cli import main
 from archer.learners.robust import RobustARCHER, RobustARCHERConfig
 from archer.runs.sweep import sweep
 from archer.tasks import make_task
 
 THETA0 = [4.0, 0.3, 2.2]
-
-
-def _cli(capsys, *args: str) -> tuple[int, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
 
 
 def _tie_breaks(**options):
@@ -70,9 +60,8 @@ def test_an_unknown_field_lists_the_valid_ones():
         ARCHER(THETA0, foo=1)
 
 
-def test_session_option_text_is_typed(tmp_path, capsys):
-    code, err = _cli(
-        capsys,
+def test_session_option_text_is_typed(tmp_path, cli):
+    code, _, err = cli(
         "session",
         "start",
         "a",
@@ -89,11 +78,9 @@ def test_session_option_text_is_typed(tmp_path, capsys):
     with Session.open(tmp_path / "a.archer.db") as s:
         assert s.config["options"]["tie_break"] is False
         assert s.config["options"]["warmup_std"] == 0.25
-    code, err = _cli(
-        capsys, "session", "start", "b", "--dir", str(tmp_path), "--option", "tie_break=no"
-    )
+    code, _, err = cli("session", "start", "b", "--dir", str(tmp_path), "--option", "tie_break=no")
     assert code == 1 and "ARCHERConfig.tie_break must be a boolean (true or false), got 'no'" in err
-    code, err = _cli(capsys, "session", "start", "c", "--dir", str(tmp_path), "--option", "foo=1")
+    code, _, err = cli("session", "start", "c", "--dir", str(tmp_path), "--option", "foo=1")
     assert code == 1 and "valid fields: n_best, warmup" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.archer.db"]
 

@@ -11,21 +11,10 @@ import pytest
 from journal_helpers import dump, shoot
 
 from archer import Session
-from archer.cli import main
 from archer.learners.registry import learner_entry, learner_names, make_learner
 from archer.results.journal import JournalError, upgrade_journal
 
 OFFERED = [n for n in learner_names() if learner_entry(n).available]
-
-
-def _cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _alone(name: str, trials: int, seed: int) -> list[np.ndarray]:
@@ -61,15 +50,15 @@ def test_every_offered_learner_resumes_bit_identically(tmp_path, name):
 
 
 @pytest.mark.parametrize("name", ["cma_es", "dfols"])
-def test_the_session_commands_work_with_the_peers(tmp_path, capsys, name):
+def test_the_session_commands_work_with_the_peers(tmp_path, cli, name):
     if name not in OFFERED:
         pytest.skip(f"{name} is not installed")
     folder = ["--dir", str(tmp_path)]
-    assert _cli(capsys, "session", "start", "q", "--learner", name, "--seed", "1", *folder)[0] == 0
+    assert cli("session", "start", "q", "--learner", name, "--seed", "1", *folder)[0] == 0
     for hit in (("0.1", "0.2"), ("0.3", "-0.1")):
-        code, out, err = _cli(capsys, "session", "record", "q", "--hit", *hit, *folder)
+        code, out, err = cli("session", "record", "q", "--hit", *hit, *folder)
         assert code == 0, err
-    code, out, err = _cli(capsys, "session", "status", "q", *folder)
+    code, out, err = cli("session", "status", "q", *folder)
     assert code == 0 and "best: trial 1" in out, err
 
 
@@ -89,15 +78,15 @@ def test_each_trial_is_stored_once_and_one_state_in_all(tmp_path):
     assert abs(sizes[40] - sizes[10]) < 40  # counters may gain a key or a digit
 
 
-def test_a_journal_of_format_1_is_refused_with_one_line_then_upgraded(tmp_path, capsys):
+def test_a_journal_of_format_1_is_refused_with_one_line_then_upgraded(tmp_path, cli):
     path = tmp_path / "old.archer.db"
     _format_1(path, trials=5)
     before = path.read_bytes()
-    code, _, err = _cli(capsys, "session", "status", str(path))
+    code, _, err = cli("session", "status", str(path))
     assert code == 1 and len(err.strip().splitlines()) == 1
     assert "format 1" in err and "archer session upgrade" in err
     assert path.read_bytes() == before
-    code, out, err = _cli(capsys, "session", "upgrade", str(path))
+    code, out, err = cli("session", "upgrade", str(path))
     assert code == 0 and "5 trials" in out, err
     assert (tmp_path / "old.archer.db.format1").read_bytes() == before
     straight = tmp_path / "new.archer.db"
@@ -148,13 +137,13 @@ def _format_1(path, trials):
     conn.close()
 
 
-def test_a_hit_too_large_is_one_line_and_stores_nothing(tmp_path, capsys):
+def test_a_hit_too_large_is_one_line_and_stores_nothing(tmp_path, cli):
     folder = ["--dir", str(tmp_path)]
-    assert _cli(capsys, "session", "start", "u", "--seed", "1", *folder)[0] == 0
+    assert cli("session", "start", "u", "--seed", "1", *folder)[0] == 0
     before = dump(tmp_path / "u.archer.db")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        code, _, err = _cli(capsys, "session", "record", "u", "--hit", "1e300", "1e300", *folder)
+        code, _, err = cli("session", "record", "u", "--hit", "1e300", "1e300", *folder)
     assert code == 1 and "too large" in err and len(err.strip().splitlines()) == 1
     assert [w.message for w in caught] == []
     assert dump(tmp_path / "u.archer.db") == before
@@ -164,13 +153,11 @@ def test_a_hit_too_large_is_one_line_and_stores_nothing(tmp_path, capsys):
     "trial, message",
     [("0", "trials are numbered from 1, got trial 0"), ("3", "trial 3 has not been proposed")],
 )
-def test_a_trial_number_that_does_not_exist_is_named(tmp_path, capsys, trial, message):
+def test_a_trial_number_that_does_not_exist_is_named(tmp_path, cli, trial, message):
     folder = ["--dir", str(tmp_path)]
-    assert _cli(capsys, "session", "start", "u", "--seed", "1", *folder)[0] == 0
+    assert cli("session", "start", "u", "--seed", "1", *folder)[0] == 0
     before = dump(tmp_path / "u.archer.db")
-    code, _, err = _cli(
-        capsys, "session", "record", "u", "--hit", "0", "0", "--trial", trial, *folder
-    )
+    code, _, err = cli("session", "record", "u", "--hit", "0", "0", "--trial", trial, *folder)
     assert code == 1 and message in err and "another process" not in err
     assert dump(tmp_path / "u.archer.db") == before
 
@@ -186,7 +173,7 @@ def test_a_trial_number_that_does_not_exist_is_named(tmp_path, capsys, trial, me
         ("UPDATE trials SET state = 'nope' WHERE feedback IS NULL", "the learner state of trial 4"),
     ],
 )
-def test_damaged_rows_are_named_with_the_file(tmp_path, capsys, sql, message):
+def test_damaged_rows_are_named_with_the_file(tmp_path, cli, sql, message):
     path = tmp_path / "d.archer.db"
     with Session.create(path, seed=1) as s:
         for _ in range(3):
@@ -194,12 +181,12 @@ def test_damaged_rows_are_named_with_the_file(tmp_path, capsys, sql, message):
     with sqlite3.connect(path) as conn:
         conn.execute(sql)
     conn.close()
-    code, _, err = _cli(capsys, "session", "status", str(path))
+    code, _, err = cli("session", "status", str(path))
     assert code == 1 and len(err.strip().splitlines()) == 1
     assert str(path) in err and "damaged" in err and message in err, err
 
 
-def test_a_damaged_page_is_named_with_the_file(tmp_path, capsys):
+def test_a_damaged_page_is_named_with_the_file(tmp_path, cli):
     path = tmp_path / "d.archer.db"
     with Session.create(path, seed=1) as s:
         for _ in range(30):
@@ -209,7 +196,7 @@ def test_a_damaged_page_is_named_with_the_file(tmp_path, capsys):
     assert len(data) > 3 * page
     data[2 * page : 3 * page] = b"\xa5" * page  # a page of the trials table is garbage
     path.write_bytes(bytes(data))
-    code, _, err = _cli(capsys, "session", "status", str(path))
+    code, _, err = cli("session", "status", str(path))
     assert code == 1 and len(err.strip().splitlines()) == 1
     assert str(path) in err and "damaged" in err, err
     with pytest.raises(JournalError, match="damaged"):

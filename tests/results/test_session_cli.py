@@ -12,19 +12,8 @@ import pytest
 from journal_helpers import dump, shoot
 
 from archer import Session
-from archer.cli import main
 
 SRC = Path(__file__).resolve().parents[2] / "src"
-
-
-def _cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _theta(out: str) -> list[float]:
@@ -32,36 +21,34 @@ def _theta(out: str) -> list[float]:
     return [float(v) for v in line.split("(")[1].rstrip(")").split(",")]
 
 
-def test_a_whole_session_from_the_terminal(tmp_path, capsys):
+def test_a_whole_session_from_the_terminal(tmp_path, cli):
     d = str(tmp_path)
-    code, out, _ = _cli(capsys, "session", "start", "bow", "--seed", "0", "--dir", d)
+    code, out, _ = cli("session", "start", "bow", "--seed", "0", "--dir", d)
     assert code == 0 and "trial 1: theta = (" in out
-    assert _cli(capsys, "session", "next", "bow", "--dir", d)[1] == out.splitlines()[-1] + "\n"
+    assert cli("session", "next", "bow", "--dir", d)[1] == out.splitlines()[-1] + "\n"
     journal = tmp_path / "bow.archer.db"
     for _ in range(6):
         theta = Session.open(journal).next_theta()
         x, y = shoot(theta)
-        code, out, _ = _cli(
-            capsys, "session", "record", "bow", "--hit", repr(x), repr(y), "--dir", d
-        )
+        code, out, _ = cli("session", "record", "bow", "--hit", repr(x), repr(y), "--dir", d)
         assert code == 0 and "recorded" in out
-    code, out, _ = _cli(capsys, "session", "status", "bow", "--dir", d)
+    code, out, _ = cli("session", "status", "bow", "--dir", d)
     assert code == 0 and "pending" in out and "best: trial" in out
     with Session.open(journal) as s:
         assert len(s.trials) == 6 and f"best: trial {s.best.trial}," in out
-    code, out, _ = _cli(capsys, "session", "undo", "bow", "--dir", d)
+    code, out, _ = cli("session", "undo", "bow", "--dir", d)
     assert code == 0 and "trial 6 removed" in out and "trial 6: theta" in out
     csv_file = tmp_path / "bow.csv"
-    code, out, _ = _cli(capsys, "session", "export", "bow", "--csv", str(csv_file), "--dir", d)
+    code, out, _ = cli("session", "export", "bow", "--csv", str(csv_file), "--dir", d)
     assert code == 0 and len(csv_file.read_text().splitlines()) == 1 + 5
 
 
-def test_negative_numbers_and_archer_home(tmp_path, capsys, monkeypatch):
+def test_negative_numbers_and_archer_home(tmp_path, cli, monkeypatch):
     monkeypatch.setenv("ARCHER_HOME", str(tmp_path))
-    code, out, _ = _cli(capsys, "session", "start", "cat", "--theta0", "-1,2", "--dim", "2",
+    code, out, _ = cli("session", "start", "cat", "--theta0", "-1,2", "--dim", "2",
                         "--target", "0.5,-0.5", "--learner", "power", "--seed", "4")  # fmt: skip
     assert code == 0
-    code, out, _ = _cli(capsys, "session", "record", "cat", "--hit", "-0.25", "-1e-2")
+    code, out, _ = cli("session", "record", "cat", "--hit", "-0.25", "-1e-2")
     assert code == 0 and "hit (-0.25, -0.01)" in out
     with Session.open(tmp_path / "cat.archer.db") as s:
         assert s.learner_name == "power" and s.trials[0].feedback.tolist() == [-0.25, -0.01]
@@ -81,13 +68,13 @@ BAD_RECORDS = [
 
 
 @pytest.mark.parametrize(("args", "message"), BAD_RECORDS)
-def test_a_bad_record_is_one_line_exit_1_and_changes_nothing(tmp_path, capsys, args, message):
+def test_a_bad_record_is_one_line_exit_1_and_changes_nothing(tmp_path, cli, args, message):
     d = str(tmp_path)
-    _cli(capsys, "session", "start", "bow", "--seed", "0", "--dir", d)
+    cli("session", "start", "bow", "--seed", "0", "--dir", d)
     for hit in ((0.1, 0.2), (0.05, -0.1)):
-        _cli(capsys, "session", "record", "bow", "--hit", *map(str, hit), "--dir", d)
+        cli("session", "record", "bow", "--hit", *map(str, hit), "--dir", d)
     before = dump(tmp_path / "bow.archer.db")
-    code, out, err = _cli(capsys, "session", "record", "bow", "--dir", d, *args)
+    code, out, err = cli("session", "record", "bow", "--dir", d, *args)
     assert code == 1 and out == ""
     assert err.count("\n") == 1 and err.startswith("archer: error: ") and message in err
     assert dump(tmp_path / "bow.archer.db") == before
@@ -108,34 +95,34 @@ BAD_STARTS = [
 
 
 @pytest.mark.parametrize(("args", "message"), BAD_STARTS)
-def test_a_bad_start_is_one_line_and_creates_nothing(tmp_path, capsys, args, message):
-    code, out, err = _cli(capsys, "session", "start", "bow", *args, "--dir", str(tmp_path))
+def test_a_bad_start_is_one_line_and_creates_nothing(tmp_path, cli, args, message):
+    code, out, err = cli("session", "start", "bow", *args, "--dir", str(tmp_path))
     assert code == 1 and out == "" and err.count("\n") == 1 and message in err
     assert list(tmp_path.iterdir()) == []
 
 
-def test_learner_options_are_stored(tmp_path, capsys):
+def test_learner_options_are_stored(tmp_path, cli):
     args = ["--option", "n_best=4", "--option", "warmup_std=0.25", "--option", "tie_break=false"]
-    code, _, err = _cli(capsys, "session", "start", "bow", *args, "--dir", str(tmp_path))
+    code, _, err = cli("session", "start", "bow", *args, "--dir", str(tmp_path))
     assert code == 0, err
     with Session.open(tmp_path / "bow.archer.db") as s:
         config = s.learner().config
         assert (config.n_best, config.warmup_std, config.tie_break) == (4, 0.25, False)
 
 
-def test_unknown_session_and_existing_session_are_one_line_errors(tmp_path, capsys):
+def test_unknown_session_and_existing_session_are_one_line_errors(tmp_path, cli):
     d = str(tmp_path)
     commands = [["record", "nope", "--hit", "0", "0"], ["status", "nope"], ["undo", "nope"]]
     commands += [["next", "nope"], ["export", "nope", "--csv", str(tmp_path / "x.csv")]]
     for cmd in commands:
-        code, _, err = _cli(capsys, "session", *cmd, "--dir", d)
+        code, _, err = cli("session", *cmd, "--dir", d)
         assert code == 1 and err.count("\n") == 1 and "no session journal at" in err
     assert list(tmp_path.iterdir()) == []
-    _cli(capsys, "session", "start", "bow", "--dir", d)
+    cli("session", "start", "bow", "--dir", d)
     before = dump(tmp_path / "bow.archer.db")
-    code, _, err = _cli(capsys, "session", "start", "bow", "--seed", "1", "--dir", d)
+    code, _, err = cli("session", "start", "bow", "--seed", "1", "--dir", d)
     assert code == 1 and "already exists" in err
-    code, _, err = _cli(capsys, "session", "undo", "bow", "--dir", d)
+    code, _, err = cli("session", "undo", "bow", "--dir", d)
     assert code == 1 and "nothing to undo" in err
     assert dump(tmp_path / "bow.archer.db") == before
 

@@ -102,3 +102,11 @@ def test_deep_or_badly_encoded_toml_names_the_file(tmp_path, capsys):
         assert str(path) in err and message in err and len(err.splitlines()) == 1
     with pytest.raises(ValueError, match="nested too deeply"):
         loads_toml("a = " + "{b = " * 3000 + "1" + "}" * 3000, "x.toml")
+
+
+def test_a_run_refused_before_its_first_session_leaves_no_store(tmp_path, cli, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    args = ["--sessions", "2", "--trials", "3", "--task", "paper", "--learner", "archer"]
+    code, _, err = cli("benchmark", *args, "--jobs", "0", "--out", "o")
+    assert code == 1 and "n_jobs must be a positive integer" in err
+    assert list((tmp_path / "o").iterdir()) == []  # so the corrected command is not refused

@@ -79,3 +79,36 @@ def test_loky_workers_end_when_their_parent_is_killed(tmp_path):
     for pid in left:  # never leave them behind, whatever the outcome
         os.kill(pid, signal.SIGKILL)
     assert not left
+
+
+def test_a_learner_registered_in_a_script_runs_in_two_workers(tmp_path):
+    """The docs' example: register in a script (a class of ``__main__`` and a named variant of a
+    shipped class), then ``sweep(..., n_jobs=2)``; the workers know both."""
+    script = tmp_path / "mine.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            from archer import ARCHER, sweep
+            from archer.learners.registry import register_learner
+
+            class Mine(ARCHER):
+                name = "mine"
+
+            register_learner("mine", Mine)
+            register_learner("cma", ARCHER, n_best=4)
+            config = {{
+                "name": "m", "root_seed": 1, "seeds": 4, "trials": 10, "chunk_size": 1,
+                "learners": [{{"name": "mine"}}, {{"name": "cma"}}],
+                "tasks": [{{"preset": "paper"}}],
+            }}
+            outcome = sweep(config, {str(tmp_path / "m.sqlite")!r}, n_jobs=2)
+            print("ran", outcome.ran)
+            """
+        )
+    )
+    env = {**os.environ, "PYTHONPATH": SRC}
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["ran", "8"]
