@@ -458,10 +458,14 @@ def _from_shaft(
     shaft = here * (1.0 + entry.width_px / 2)
     roll = radius_hit * np.radians(orientation.sigma_deg)
     sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2))
-    notes = [f"no coloured tip: the hit is where the shaft enters the face ({entry.reason})"]
+    notes = [
+        f"no coloured tip: the hit is where the shaft enters the face ({entry.reason}); telling "
+        f"the entry end from the nock end is not yet sure enough for confidence "
+        f"{config.low_confidence}, so the confidence is capped below it"
+    ]
     if not orientation.measured:
         notes.append(_level_note(orientation, roll))
-    confidence = confidence_score(sigma)
+    confidence = min(confidence_score(sigma), SHAFT_CONFIDENCE_CAP * config.low_confidence)
     return Detection(
         hit=hit,
         confidence=confidence,
@@ -479,6 +483,9 @@ def _from_shaft(
 
 
 SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]
+# On the renderer's real_arrow set one shaft in three answers was the wrong end (56 mm off):
+# a shaft's entry is reported, never as reliable [ours, benchmarks/bench_vision.py].
+SHAFT_CONFIDENCE_CAP = 0.9
 
 
 def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> None:
