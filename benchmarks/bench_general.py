@@ -24,7 +24,7 @@ import numpy as np
 from archer.reporting.metrics import load_cells
 from archer.results.store import open_results
 from archer.runs.sweep import sweep
-from archer.studies import load_study
+from archer.studies import load_study, select
 from archer.tasks.noise import core_task
 from archer.tasks.presets import make_task
 
@@ -67,8 +67,9 @@ def main() -> None:
     parser.add_argument("--store", type=Path, default=Path("archer-results/general.sqlite"))
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--figure", type=Path, default=Path("docs/img/general_profiles.png"))
+    parser.add_argument("--learner", action="append", default=[], help="only this learner")
     args = parser.parse_args()
-    config = load_study("general")
+    config = select(load_study("general"), learners=args.learner)
     config.update(seeds=args.sessions)
     backend = "sequential" if args.jobs == 1 else "loky"
     sweep(config, args.store, resume=True, n_jobs=args.jobs, backend=backend)
