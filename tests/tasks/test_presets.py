@@ -15,6 +15,8 @@ from archer.tasks import (
     task_preset,
     with_noise,
 )
+from archer.tasks.general import ResidualTask
+from archer.tasks.noise import core_task
 from archer.tasks.robot import RobotPreset
 
 
@@ -31,8 +33,11 @@ def test_the_shipped_presets_and_their_options():
     assert task_preset("obs_1cm").options == {"observation_std": 0.01}
 
 
-@pytest.mark.parametrize("name", [n for n in task_names() if n != "drag"])
-def test_every_preset_builds_a_task_whose_start_misses(name):
+ARCHERY = [n for n in task_names() if not isinstance(core_task(make_task(n)), ResidualTask)]
+
+
+@pytest.mark.parametrize("name", [n for n in ARCHERY if n != "drag"])
+def test_every_archery_preset_builds_a_task_whose_start_misses(name):
     task = make_task(name, np.random.SeedSequence(0))
     out = task.noiseless(task.theta0) if hasattr(task, "noiseless") else task.evaluate(task.theta0)
     assert 0.05 < float(out.distance) < 2.0
