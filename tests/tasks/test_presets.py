@@ -40,11 +40,7 @@ ARCHERY = [n for n in task_names() if not isinstance(core_task(make_task(n)), Re
 def test_every_archery_preset_builds_a_task_whose_start_misses(name):
     task = make_task(name, np.random.SeedSequence(0))
     out = task.noiseless(task.theta0) if hasattr(task, "noiseless") else task.evaluate(task.theta0)
-    core = getattr(task, "task", task)  # a general task (under its noise) knows its own radius
-    radius = core.success_radius if hasattr(core, "success_radius") else 0.05
-    assert radius < float(out.distance) < np.inf
-    if not hasattr(core, "success_radius"):  # an archery task: the start is on the 2 m scale
-        assert float(out.distance) < 2.0
+    assert 0.05 < float(out.distance) < 2.0
 
 
 def test_call_time_options_override_the_presets_own():
