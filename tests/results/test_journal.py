@@ -118,22 +118,26 @@ def test_sigkill_between_record_and_next_loses_nothing(tmp_path):
 @pytest.mark.parametrize("learner", ["archer", "cma_es", "dfols"])
 def test_sigkill_at_random_moments_loses_nothing(tmp_path, learner):
     """ARCHER records in milliseconds and is killed at random; a peer's record replays its
-    history (tenths of a second), so it is killed at random moments after 1 to 3 records."""
+    history (tenths of a second), so it is killed at random moments after 1 to 3 records.
+
+    The pauses between records outlast the kill windows, so at least two runs are killed
+    however fast the machine: 20 × 5 ms > 2 × 50 ms, and a peer's last 2 × 50 ms > 80 ms.
+    """
     straight, killed = tmp_path / "a.archer.db", tmp_path / "b.archer.db"
-    total, peer = (20, False) if learner == "archer" else (8, True)
+    total, peer = (20, False) if learner == "archer" else (10, True)
     run(straight, total, learner=learner).close()
     reference = dump(straight)
     rng = np.random.default_rng(0)
     kills, done = 0, []
     while len(done) < total:
-        child = _Child(killed, total, 0.005, learner=learner)  # >= 5 ms a trial
+        child = _Child(killed, total, 0.05 if peer else 0.005, learner=learner)
         assert child.stdout is not None
         assert child.stdout.readline().strip() == "START"
         for _ in range(int(rng.integers(1, 4)) if peer else 0):
             if not child.stdout.readline():
                 break
         try:
-            child.wait(timeout=float(rng.uniform(0.0, 0.3 if peer else 0.05)))
+            child.wait(timeout=float(rng.uniform(0.0, 0.08 if peer else 0.05)))
         except subprocess.TimeoutExpired:
             child.send_signal(signal.SIGKILL)
             kills += 1
