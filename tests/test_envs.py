@@ -159,3 +159,11 @@ def test_without_gymnasium_archer_imports_and_archer_envs_names_the_extra():
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == 'archer.envs needs gymnasium: pip install "archer[gym]"'
+
+
+def test_the_command_starts_without_the_heavy_scipy_modules():
+    """scipy.optimize and scipy.stats cost seconds at every start of ``archer``: imported lazily."""
+    heavy = "('scipy.optimize', 'scipy.stats')"
+    code = f"import sys, archer.cli; print(sorted(m for m in {heavy} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

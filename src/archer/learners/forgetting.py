@@ -39,7 +39,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import chi2
 
 from archer._validation import Array
 
@@ -113,6 +112,9 @@ def split_statistics(
 
 @lru_cache(maxsize=16)
 def _chi2_median(size: int) -> float:
+    # imported here: scipy.stats adds a second to every start of `archer`
+    from scipy.stats import chi2
+
     return float(chi2.median(size))
 
 
@@ -120,6 +122,8 @@ def _chi2_median(size: int) -> float:
 def change_threshold(size: int, splits: int, alpha: float) -> float:
     """The χ²_size quantile at level α / ``splits``: a bound for the largest of ``splits``
     statistics under no change (Bonferroni)."""
+    from scipy.stats import chi2
+
     return float(chi2.isf(alpha / splits, size))
 
 

@@ -41,7 +41,6 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.optimize import nnls
 
 from archer._validation import Array, brief
 from archer.learners.base import Learner
@@ -177,6 +176,9 @@ def noise_model(gaps: Array, residuals: Array, parameters: int) -> tuple[float, 
     n = gaps.size
     if n <= parameters + 2:
         return 0.0, 1.0
+    # imported here: scipy.optimize adds a second to every start of `archer`
+    from scipy.optimize import nnls
+
     design = np.column_stack([np.ones(n), gaps**4])
     (sigma2, curvature2), _ = nnls(design, np.sum(residuals**2, axis=1))
     if sigma2 + curvature2 <= 0:

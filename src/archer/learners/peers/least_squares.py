@@ -18,7 +18,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import least_squares
 
 from archer._validation import Array, SeedLike
 from archer.learners.peers._replay import ReplayLearner
@@ -47,6 +46,9 @@ class _Solve:
         return np.asarray(reply, dtype=float)
 
     def _run(self, start: Array) -> None:
+        # imported here: scipy.optimize adds a second to every start of `archer`
+        from scipy.optimize import least_squares
+
         try:
             least_squares(self._residual, start, jac="2-point", method="trf")
             self.asks.put(("done", None))

@@ -9,7 +9,6 @@ whose f_L is found once by scipy's least squares to high accuracy.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from archer._validation import Array
 from archer.tasks.general.base import ResidualTask
@@ -42,6 +41,9 @@ def smooth_map(
 
     f_least = 0.0
     if m > d:
+        # imported here: scipy.optimize adds a second to every start of `archer`
+        from scipy.optimize import least_squares
+
         fit = least_squares(
             lambda x: residual(x[None, :])[0], np.array(start), xtol=1e-15, ftol=1e-15, gtol=1e-15
         )
