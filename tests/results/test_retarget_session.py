@@ -7,17 +7,6 @@ import pytest
 from journal_helpers import dump, shoot
 
 from archer import Session
-from archer.cli import main
-
-
-def _cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def recorded(path, trials=5, learner="robust_archer"):
@@ -51,27 +40,25 @@ def test_retarget_replaces_the_pending_theta_and_keeps_every_trial(tmp_path):
     ],
 )
 def test_a_bad_new_target_is_one_line_and_leaves_the_journal_unchanged(
-    tmp_path, capsys, args, message
+    tmp_path, cli, args, message
 ):
     journal = recorded(tmp_path / "bow.archer.db", trials=3)
     before = dump(journal)
-    code, out, err = _cli(capsys, "session", "retarget", "bow", *args, "--dir", str(tmp_path))
+    code, out, err = cli("session", "retarget", "bow", *args, "--dir", str(tmp_path))
     assert code == 1 and out == "" and message in err and len(err.splitlines()) == 1
     assert dump(journal) == before
 
 
-def test_retarget_from_the_terminal_takes_negative_numbers(tmp_path, capsys):
+def test_retarget_from_the_terminal_takes_negative_numbers(tmp_path, cli):
     recorded(tmp_path / "bow.archer.db", trials=3)
-    code, out, _ = _cli(
-        capsys, "session", "retarget", "bow", "0.1", "-0.05", "--dir", str(tmp_path)
-    )
+    code, out, _ = cli("session", "retarget", "bow", "0.1", "-0.05", "--dir", str(tmp_path))
     assert code == 0 and "aimed at (0.1, -0.05)" in out and "trial 4: theta" in out
 
 
-def test_start_from_an_old_session_marks_its_trials_as_prior(tmp_path, capsys):
+def test_start_from_an_old_session_marks_its_trials_as_prior(tmp_path, cli):
     recorded(tmp_path / "bow.archer.db", trials=6)
     d = str(tmp_path)
-    code, out, _ = _cli(capsys, "session", "start", "far", "--from", "bow", "--seed", "1",
+    code, out, _ = cli("session", "start", "far", "--from", "bow", "--seed", "1",
                         "--learner", "robust_archer", "--dir", d)  # fmt: skip
     assert code == 0 and "starting from the 6 trials of 'bow'" in out and "trial 7: theta" in out
     with Session.open(tmp_path / "far.archer.db") as s:
@@ -81,18 +68,18 @@ def test_start_from_an_old_session_marks_its_trials_as_prior(tmp_path, capsys):
         s.undo()
         with pytest.raises(ValueError, match="trial 6 is a prior trial"):
             s.undo()
-    code, out, _ = _cli(capsys, "session", "status", "far", "--dir", d)
+    code, out, _ = cli("session", "status", "far", "--dir", d)
     assert "6 (prior)" in out and "7 (prior)" not in out
 
 
-def test_start_from_another_task_shape_is_refused_with_one_line(tmp_path, capsys):
+def test_start_from_another_task_shape_is_refused_with_one_line(tmp_path, cli):
     recorded(tmp_path / "bow.archer.db", trials=3)
     d = str(tmp_path)
     for args, what in (
         (["--theta0", "1,2", "--dim", "2"], "θ, the new theta0 has 2"),
         (["--target", "0,0,0"], ""),
     ):
-        code, _, err = _cli(capsys, "session", "start", "new", "--from", "bow", *args, "--dir", d)
+        code, _, err = cli("session", "start", "new", "--from", "bow", *args, "--dir", d)
         assert code == 1 and len(err.splitlines()) == 1 and what in err
         assert not (tmp_path / "new.archer.db").exists()
     with pytest.raises(
