@@ -100,5 +100,28 @@ class ReplayLearner(Learner):
         return {}
 
 
+class SequentialReplayLearner(ReplayLearner):
+    """A replayed peer whose library proposes one θ at a time and must hear about that θ.
+
+    Subclasses set ``label`` (the library's name in messages) and ``_pending`` (the θ asked
+    last, ``None`` once told).
+    """
+
+    label: str
+    _pending: Any = None
+
+    def _propose_batch(self, n: int) -> Any:
+        raise ValueError(f"{self.label} proposes one θ at a time; got ask({n})")
+
+    def tell(self, theta: ArrayLike, feedback: ArrayLike) -> None:
+        """Record a trial; it must be the θ this learner asked last."""
+        if self._pending is None or not np.array_equal(np.asarray(theta, float), self._pending):
+            raise ValueError(
+                f"{self.label} must be told the θ it asked last; expected "
+                f"{None if self._pending is None else brief(self._pending)}, got {short(theta)}"
+            )
+        super().tell(theta, feedback)
+
+
 def _restore(cls: type[ReplayLearner], state: dict[str, Any], kwargs: dict[str, Any]) -> Any:
     return cls.from_state(state, **kwargs)

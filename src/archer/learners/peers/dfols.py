@@ -38,8 +38,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from archer._validation import Array, SeedLike, brief, positive, short
-from archer.learners.peers._replay import ReplayLearner, require
+from archer._validation import Array, SeedLike, positive
+from archer.learners.peers._replay import SequentialReplayLearner, require
 from archer.learners.robust import random_frame
 
 
@@ -117,7 +117,7 @@ class DFOLSConfig:
             raise ValueError(f"maxfun must be at least 1, got {self.maxfun}")
 
 
-class DFOLS(ReplayLearner):
+class DFOLS(SequentialReplayLearner):
     """DFO-LS as an ask/tell learner on the residual vector r − r_T (module docstring).
 
     Example:
@@ -127,6 +127,7 @@ class DFOLS(ReplayLearner):
 
     Config: ClassVar[type] = DFOLSConfig
     name: ClassVar[str] = "dfols"
+    label = "DFO-LS"
     config: DFOLSConfig
 
     def __init__(
@@ -187,19 +188,6 @@ class DFOLS(ReplayLearner):
         self._worker = _Worker(self._dfols, database, self._rhobeg, self.config.maxfun)
         self._finalizer = weakref.finalize(self, self._worker.stop)
         self._asked_since_start = 0
-
-    def _propose_batch(self, n: int) -> Array:
-        raise ValueError(f"DFO-LS proposes one θ at a time; got ask({n})")
-
-    # ------------------------------------------------------------------ tell
-    def tell(self, theta: ArrayLike, feedback: ArrayLike) -> None:
-        """Record a trial; it must be the θ this learner asked last."""
-        if self._pending is None or not np.array_equal(np.asarray(theta, float), self._pending):
-            raise ValueError(
-                "DFO-LS must be told the θ it asked last; expected "
-                f"{None if self._pending is None else brief(self._pending)}, got {short(theta)}"
-            )
-        super().tell(theta, feedback)
 
     def _observe(self, theta: Array, feedback: Array) -> None:
         assert self.target is not None

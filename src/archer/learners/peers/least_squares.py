@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike
-from archer.learners.peers._replay import ReplayLearner
+from archer.learners.peers._replay import SequentialReplayLearner
 
 _STOP = object()
 
@@ -72,7 +72,7 @@ class LeastSquaresConfig:
     """No hyper-parameters: scipy's defaults, as a user would call it."""
 
 
-class LeastSquares(ReplayLearner):
+class LeastSquares(SequentialReplayLearner):
     """``scipy.optimize.least_squares`` (2-point differences) as an ask/tell learner.
 
     Example:
@@ -82,6 +82,7 @@ class LeastSquares(ReplayLearner):
 
     Config: ClassVar[type] = LeastSquaresConfig
     name: ClassVar[str] = "least_squares"
+    label = "least_squares"
 
     def __init__(
         self,
@@ -117,18 +118,6 @@ class LeastSquares(ReplayLearner):
                 raise value
             self._solve = None
             self._count("restarts")
-
-    def _propose_batch(self, n: int) -> Array:
-        raise ValueError(f"least_squares proposes one θ at a time; got ask({n})")
-
-    def tell(self, theta: ArrayLike, feedback: ArrayLike) -> None:
-        """Record a trial; it must be the θ this learner asked last."""
-        if self._pending is None or not np.array_equal(np.asarray(theta, float), self._pending):
-            raise ValueError(
-                "least_squares must be told the θ it asked last; expected "
-                f"{None if self._pending is None else self._pending.tolist()}, got {theta!r}"
-            )
-        super().tell(theta, feedback)
 
     def _observe(self, theta: Array, feedback: Array) -> None:
         assert self.target is not None
