@@ -10,29 +10,37 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 1. **Warm-up**: min(m, d) + 1 vertices of a randomly oriented regular simplex of radius 1 (in
    x) around θ₀, enough for a first map on the subspace they span (ARCHER's N = 3 for the
    2-D archery feedback).
-2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over all trials,
-   weights w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) from an error model of noise σ̂² and
-   curvature ĉ² at distance g_i (:func:`noise_model`). Without noise the nearest trials decide
-   and the centre is interpolated (ARCHER's secant step); with noise many trials are averaged.
+2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over the
+   2(d + 1) trials nearest the centre x_c (5(d + 1) once noise is seen), weights
+   w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) at distance g_i: without noise the nearest
+   trials decide and the centre is interpolated (ARCHER's secant step); with noise many trials
+   are averaged.
 3. **Step** (:func:`lm_step`): the Levenberg–Marquardt step, min ‖a − r_T + J δ‖ subject to
-   ‖δ‖ ≤ Δ, from the centre x_c, the best trial (noise-aware when the feedback is noisy).
-4. **Ratio test** (:func:`update_radius`): ρ = actual / predicted reduction of ‖r − r_T‖²;
-   Δ halves on failure and grows on success. Its only floor is the noise scale
-   Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`): without noise there is none, and the distance keeps
-   falling to rounding; with noise Δ stops shrinking where trials would only tell the noise.
-5. **Geometry**: a failed step whose local trials do not span every direction is followed by a
-   probe along the least-explored direction instead of a shrink (:func:`least_explored`).
-6. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
+   ‖δ‖ ≤ Δ, from the centre x_c.
+4. **Trust region** (:func:`update_radius`): ρ = actual / predicted reduction of ‖r − r_T‖²
+   decides Δ (DFO-LS's rule [CFMR19]), which never falls below a resolution ρ_res. ρ_res falls
+   by 10 only when steps of ρ_res are done: a failed step of that length in well-explored
+   surroundings, or a model step shorter than ρ_res / 2 that gets no closer (DFO-LS's safety
+   phase). Its only floor is the noise radius Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`): without
+   noise there is none, and the distance keeps falling to rounding.
+5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step,
+   over the many step lengths of a session: noise is the part that does not shrink with the
+   step. No flag: where the misses shrink, σ̂² = 0.
+6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
+   DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
+   direction (:func:`least_explored`).
+7. **Centre**: without noise the best trial; with noise, of the centre, the newest and the best
+   trial, the one whose fit is closest to the target (one lucky shot does not capture it).
+8. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
    Δ below its distance from the centre; nothing non-finite enters the state.
-
-7. **Forgetting**: trials older than a change of the system that the change detector of
+9. **Forgetting**: trials older than a change of the system that the change detector of
    :mod:`~archer.learners.forgetting` finds are left out of every fit; on a stationary system
    nothing is.
 
-Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``noise_limited``,
-``centre_kept``, ``failed_trials``, ``changes_detected``. :attr:`RobustARCHER.stationary` says
-when the centre is a stationary point of ‖r − r_T‖² that does not reach the target (more
-outputs than inputs).
+Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``resolution_cuts``,
+``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
+:attr:`RobustARCHER.stationary` says when the centre is a stationary point of ‖r − r_T‖² that
+does not reach the target (more outputs than inputs).
 """
 
 from __future__ import annotations
@@ -48,6 +56,7 @@ from archer.learners.forgetting import stale_trials
 
 _RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
 _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
+_RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
 
 def random_frame(dim: int, rng: np.random.Generator) -> Array:
@@ -145,49 +154,6 @@ def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]
     return r_mean - jac @ x_mean, jac
 
 
-def loo_residuals(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]:
-    """Leave-one-out residuals of the weighted affine fit, e_i / (1 − h_ii), and the leverages h.
-
-    The prediction error of each trial by the fit to all the others (exact for fixed weights:
-    h_ii is the diagonal of the weighted hat matrix, the row norms² of Q in √W [1, X] = QR).
-    Out-of-sample, so a fit through few trials cannot hide the noise by interpolating it.
-    """
-    root = np.sqrt(weights / weights.max())
-    design = root[:, None] * np.hstack([np.ones((x.shape[0], 1)), x])
-    q, r = np.linalg.qr(design)
-    keep = np.abs(np.diag(r)) > _RCOND * np.abs(np.diag(r)).max()
-    q = q[:, keep]
-    fitted = q @ (q.T @ (root[:, None] * feedback))
-    leverage = np.einsum("ij,ij->i", q, q)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        loo: Array = (root[:, None] * feedback - fitted) / (root * (1.0 - leverage))[:, None]
-    return loo, leverage
-
-
-def noise_model(gaps: Array, residuals: Array, parameters: int) -> tuple[float, float]:
-    """(σ̂², ĉ²) of E‖e_i‖² = σ² + c² g_i⁴, fitted to leave-one-out residuals e_i.
-
-    Non-negative least squares of ‖e_i‖² on (1, g_i⁴): noise misses by the same everywhere,
-    curvature by more the farther a trial is from the centre. Noise must show near the centre
-    too, so σ̂² is at most the median ‖e_i‖² of the nearer half of the trials (curvature that the
-    g⁴ law fits badly cannot pass for noise). Returns (0, 1) when there are at most p + 2
-    residuals (p = 1 + d parameters): too few to tell noise from curvature.
-    """
-    n = gaps.size
-    if n <= parameters + 2:
-        return 0.0, 1.0
-    # imported here: scipy.optimize adds a second to every start of `archer`
-    from scipy.optimize import nnls
-
-    design = np.column_stack([np.ones(n), gaps**4])
-    (sigma2, curvature2), _ = nnls(design, np.sum(residuals**2, axis=1))
-    if sigma2 + curvature2 <= 0:
-        return 0.0, 1.0
-    nearer = gaps <= np.median(gaps) * (1 + _TIE)  # by value: ties at equal distances all count
-    near = float(np.median(np.sum(residuals[nearer] ** 2, axis=1)))
-    return min(float(sigma2), near), max(float(curvature2), 1e-300)
-
-
 def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
     """The Levenberg–Marquardt step: δ = argmin ‖F + J δ‖ subject to ‖δ‖ ≤ Δ (F = a − r_T).
 
@@ -219,17 +185,45 @@ def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
 
 
 def update_radius(radius: float, ratio: float, step: float) -> float:
-    """The trust-region radius after a step of length ‖δ‖ with ratio ρ [CGT00].
+    """The trust-region radius after a step of length ‖δ‖ with ratio ρ [CGT00, CFMR19].
 
-    ρ < 0.1: Δ ← Δ / 2; 0.1 ≤ ρ < 0.7: Δ unchanged; ρ ≥ 0.7: Δ ← max(Δ, 4‖δ‖), so a step on
-    the boundary quadruples Δ and a short one leaves it. The thresholds and factors are DFO-LS's
-    defaults (η₁ = 0.1, η₂ = 0.7, γ_dec = 0.5, γ̄_inc = 4) [CFMR19].
+    ρ < 0.1: Δ ← min(Δ / 2, ‖δ‖); 0.1 ≤ ρ < 0.7: Δ ← max(Δ / 2, ‖δ‖); ρ ≥ 0.7:
+    Δ ← max(2Δ, 4‖δ‖). A failed short step shrinks Δ to the step, a good step on the boundary
+    quadruples it. Thresholds and factors are DFO-LS's defaults (η₁ = 0.1, η₂ = 0.7,
+    γ_dec = 0.5, γ_inc = 2, γ̄_inc = 4) [CFMR19]; the resolution ρ bounds Δ from below
+    (:meth:`RobustARCHER._observe`).
     """
     if ratio < 0.1:
-        return 0.5 * radius
+        return min(0.5 * radius, step)
     if ratio < 0.7:
-        return radius
-    return max(radius, 4.0 * step)
+        return max(0.5 * radius, step)
+    return max(2.0 * radius, 4.0 * step)
+
+
+def noise_level(errors: Array, steps: Array) -> float:
+    """σ̂², the squared miss of a model prediction that no shorter step removes (0 if none).
+
+    The model's prediction of a step of length g misses the feedback by noise (E‖e‖² = σ²,
+    whatever g) plus what the affine model gets wrong (an error of J, ≈ g², and curvature,
+    ≈ g⁴), which vanishes as the steps shrink. So the noise shows as a plateau: between the
+    longest and the shortest third of the steps predicted so far (their medians g_L and g_S at
+    least 4 apart), the median squared miss falls by less than the steps do,
+    e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then σ̂² is e²_S.
+    One error per step, out of sample, over the many lengths a session steps at; with fewer
+    than six steps, or steps that span too little, there is no evidence of noise yet.
+    """
+    if errors.size < 6:
+        return 0.0
+    order = np.argsort(steps, kind="stable")
+    third = errors.size // 3
+    short, long = order[:third], order[-third:]
+    g_short, g_long = float(np.median(steps[short])), float(np.median(steps[long]))
+    if g_short <= 0 or g_long < 4.0 * g_short:
+        return 0.0
+    e_short, e_long = float(np.median(errors[short])), float(np.median(errors[long]))
+    if e_short <= e_long * (g_short / g_long):
+        return 0.0
+    return e_short
 
 
 def noise_radius(sigma2: float, jac: Array) -> float:
@@ -242,20 +236,26 @@ def noise_radius(sigma2: float, jac: Array) -> float:
     return float(np.sqrt(sigma2)) / size if size > 0 else 0.0
 
 
-def least_explored(x: Array, radius: float) -> Array | None:
+def least_explored(
+    x: Array, radius: float, rank: int | None = None, reach: float | None = None
+) -> Array | None:
     """The unit direction the trials within 2Δ of the centre explore least, or ``None``.
 
-    ``x``: trials relative to the centre (scaled). The local trials span every direction when
-    their displacement matrix has d singular values of at least Δ / 2; otherwise the right singular
-    vector of the smallest one (a direction no local trial has gone far along) is returned.
+    ``x``: trials relative to the centre (scaled). The local trials explore enough when their
+    displacement matrix has ``rank`` singular values of at least Δ / 2 (``rank`` = d by default;
+    with m < d feedback components, m directions are all a step can use); otherwise the right
+    singular vector of the ``rank``-th one is returned (a direction no local trial has gone far
+    along).
     """
     d = x.shape[1]
-    local = x[np.linalg.norm(x, axis=1) <= 2.0 * radius * (1 + _TIE)]
+    k = d if rank is None else min(rank, d)
+    reach = 2.0 * radius if reach is None else reach
+    local = x[np.linalg.norm(x, axis=1) <= reach * (1 + _TIE)]
     padded = np.vstack([local, np.zeros((max(d - local.shape[0], 0), d))])
     _, s, vt = np.linalg.svd(padded)
-    if s[d - 1] >= 0.5 * radius * (1 - _TIE):
+    if s[k - 1] >= 0.5 * radius * (1 - _TIE):
         return None
-    direction: Array = vt[d - 1]
+    direction: Array = vt[k - 1]
     return direction
 
 
@@ -307,9 +307,11 @@ class RobustARCHER(Learner):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.scale = self._scale()
-        self.radius = 1.0  # Δ, in units of the scale
+        self.radius = _RADIUS0  # Δ, in units of the scale
+        self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
         self.sigma2 = 0.0  # σ̂², the estimated E‖noise‖² of one feedback
+        self._errors: list[tuple[float, float]] = []  # (‖e‖², ‖δ‖) of every predicted step
         self._frame: Array | None = None
         self._probes: Array | None = None
         self._pending: dict[str, Any] | None = None  # what the last ask proposed, and why
@@ -340,7 +342,7 @@ class RobustARCHER(Learner):
         """
         if self._probes is None or self.n_told <= len(self._probes):
             return False
-        a, jac, _ = self._model(self.centre)
+        a, jac = self._fit(self.centre)
         assert self.target is not None
         residual = a - self.target
         size = np.linalg.norm(jac, 2) * np.linalg.norm(residual)
@@ -361,25 +363,73 @@ class RobustARCHER(Learner):
             return self._theta(self.theta0 / self.scale + 0.5**rounds * self._probes[vertex])
         x = self._x()
         x_c = x[self.centre]
-        a, jac, _ = self._model(self.centre)  # 2. the fit
+        a, jac = self._fit(self.centre)  # 2. the fit
         assert self.target is not None
         residual = a - self.target
-        step, clipped = lm_step(residual, jac, self.radius)  # 3. the step
-        if self._geometry_due or clipped:  # 5. a probe along the least-explored direction
+        if self._geometry_due:  # 5. after a failed step in a poorly explored region
             self._geometry_due = False
-            direction = least_explored(x - x_c, self.radius)
+            direction = self._unexplored(self.radius, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
                 return self._theta(x_c + self.radius * direction)
+        while True:
+            step, _ = lm_step(residual, jac, self.radius)  # 3. the step
+            length = float(np.linalg.norm(step))
+            after = residual + jac @ step
+            if length >= 0.5 * self.rho or after @ after <= 0.01 * (residual @ residual):
+                break  # a step of at least ρ / 2, or one the model says gets 10 times closer
+            # the model's best is within the resolution and no closer: explore at ρ, or refine
+            # ρ (DFO-LS's safety phase)
+            direction = self._unexplored(self.rho, self.theta0.size)
+            if direction is not None:
+                self._count("geometry_steps")
+                return self._theta(x_c + self.rho * direction)
+            if not self._refine(jac):
+                if length == 0:  # at the noise floor with nothing to step to: sample there
+                    step = self.rho * self._frame[:, self.n_told % self._frame.shape[1]]
+                break
         after = residual + jac @ step
         theta = self._theta(x_c + step)
         self._pending = {
             "theta": theta,
             "before": float(residual @ residual),
             "predicted": float(after @ after),
+            "prediction": (a + jac @ step).tolist(),
             "step": float(np.linalg.norm(step)),
         }
         return theta
+
+    def _unexplored(self, length: float, rank: int | None = None) -> Array | None:
+        """:func:`least_explored` around the centre at ``length``, over the trials within
+        max(2Δ, 10ρ) of it (DFO-LS's reach of a useful interpolation point [CFMR19]), in
+        ``rank`` directions (default min(m, d), all that a step can use)."""
+        x = self._x()
+        reach = max(2.0 * self.radius, 10.0 * self.rho)
+        rank = self._rank() if rank is None else rank
+        return least_explored(x - x[self.centre], length, rank, reach)
+
+    def _rank(self) -> int:
+        """How many directions a step can use: min(m, d)."""
+        assert self.target is not None
+        return min(self.target.size, self.theta0.size)
+
+    def _floor(self, jac: Array) -> float:
+        """The least resolution: the noise radius (:func:`noise_radius`), or rounding."""
+        x_c = self._x()[self.centre]
+        rounding = 1e-13 * max(1.0, float(np.max(np.abs(x_c))))
+        return max(noise_radius(self.sigma2, jac), rounding)
+
+    def _refine(self, jac: Array) -> bool:
+        """ρ ← max(ρ / 10, floor), Δ ← max(ρ_old / 2, ρ) [CFMR19]; False at the floor."""
+        floor = self._floor(jac)
+        if self.rho <= floor * (1 + _TIE):
+            if self.sigma2 > 0:
+                self._count("noise_limited")
+            return False
+        old, self.rho = self.rho, max(0.1 * self.rho, floor)
+        self.radius = max(0.5 * old, self.rho)
+        self._count("resolution_cuts")
+        return True
 
     def _warmup_size(self) -> int:
         """min(m, d) + 1 probes (d + 1 while the feedback's size m is still unknown)."""
@@ -400,23 +450,19 @@ class RobustARCHER(Learner):
         out: Array = self.scale * x
         return out
 
-    def _model(self, centre: int) -> tuple[Array, Array, float]:
-        """(a, J, σ̂²) of the fit centred on trial ``centre`` with the noise read there."""
-        noise = self._noise(centre)
-        a, jac = self._fit(centre, noise)
-        return a, jac, noise[0]
-
     def _local(self, centre: int) -> tuple[Array, Array, Array]:
         """The 5(d + 1) trials nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
         x_all, feedback_all = self._arrays()
         start = self._memory_start()  # forget what a change of the system made stale
         x = x_all[start:] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
-        order = nearest(gaps, 5 * (x.shape[1] + 1))
+        order = nearest(gaps, (2 if self.sigma2 == 0 else 5) * (x.shape[1] + 1))
         return x[order], feedback_all[start:][order], gaps[order]
 
     def _memory_start(self) -> int:
         """The first trial since the last change of the system (:func:`stale_trials`); cached."""
+        if self.config.change_alpha == 0:
+            return 0
         key = ("memory", 0, self.n_told)
         if key not in self._fits:
             x, feedback = self._arrays()
@@ -424,29 +470,24 @@ class RobustARCHER(Learner):
         start: int = self._fits[key]
         return start
 
-    def _noise(self, centre: int) -> tuple[float, float]:
-        """(σ̂², ĉ²) read around trial ``centre``: :func:`noise_model` of the leave-one-out
-        residuals (:func:`loo_residuals`) of its 2(d + 1) nearest trials under the noise-free
-        weights 1/g⁴ (g raised to the nearest other trial's, so that the centre's is finite).
-        Cached per (centre, trials told)."""
-        key = ("noise", centre, self.n_told)
-        if key not in self._fits:
-            x, feedback, gaps = self._local(centre)
-            d = x.shape[1]
-            k = nearest(gaps, 2 * (d + 1)).size
-            loo, leverage = loo_residuals(x[:k], feedback[:k], np.ones(k))
-            usable = np.flatnonzero((leverage < 0.99) & np.isfinite(loo).all(axis=1))
-            self._store(key, noise_model(gaps[usable], loo[usable], d + 1))
-        noise: tuple[float, float] = self._fits[key]
-        return noise
+    def _curvature(self) -> float:
+        """ĉ², the curvature term of the prediction errors (1 before any evidence)."""
+        if len(self._errors) < 4:
+            return 1.0
+        from scipy.optimize import nnls
 
-    def _fit(self, centre: int, noise: tuple[float, float]) -> tuple[Array, Array]:
+        errors, steps = np.array(self._errors).T
+        (_, curvature2), _ = nnls(np.column_stack([np.ones(errors.size), steps**4]), errors)
+        return max(float(curvature2), 1e-300)
+
+    def _fit(self, centre: int) -> tuple[Array, Array]:
         """(a, J) of :func:`fit_affine` around trial ``centre`` with the weights of
-        :func:`fit_weights` for the noise model ``noise``; cached."""
-        key = ("fit", centre, self.n_told, noise)
+        :func:`fit_weights` for the current noise estimate; cached."""
+        key = ("fit", centre, self.n_told, self.sigma2)
         if key not in self._fits:
             x, feedback, gaps = self._local(centre)
-            self._store(key, fit_affine(x, feedback, fit_weights(gaps, *noise)))
+            curvature2 = self._curvature() if self.sigma2 > 0 else 1.0
+            self._store(key, fit_affine(x, feedback, fit_weights(gaps, self.sigma2, curvature2)))
         fit: tuple[Array, Array] = self._fits[key]
         return fit
 
@@ -460,28 +501,32 @@ class RobustARCHER(Learner):
         pending, self._pending = self._pending, None
         if self.n_told < 2:
             return
+        stepped = pending is not None and np.array_equal(theta, pending["theta"])
+        if stepped:
+            assert pending is not None
+            miss = feedback - np.array(pending["prediction"])
+            self._errors.append((float(miss @ miss), pending["step"]))
+            errors, steps = np.array(self._errors).T
+            self.sigma2 = noise_level(errors, steps)
         self._notice_change()
         self._update_centre()
-        _, _, self.sigma2 = self._model(self.centre)
-        if pending is None or not np.array_equal(theta, pending["theta"]):
+        if not stepped:
             return  # a probe, or a θ the learner did not propose: no ratio test
-        before, predicted = pending["before"], pending["predicted"]
+        assert pending is not None
+        before, predicted, length = pending["before"], pending["predicted"], pending["step"]
         miss = feedback - self.target
         gain = before - predicted  # ≤ 0: the model sees no way down (a stationary point)
         ratio = (before - (float(miss @ miss) - self.sigma2)) / gain if gain > 0 else -np.inf
-        x = self._x()
-        if ratio < 0.1 and least_explored(x - x[self.centre], self.radius) is not None:
-            self._geometry_due = True  # 5. blame the geometry before the radius
-            return
-        new_radius = update_radius(self.radius, ratio, pending["step"])
-        if new_radius < self.radius:  # 4. not below the noise
-            floor = noise_radius(self.sigma2, self._model(self.centre)[1])
-            if new_radius < floor:
-                self._count("noise_limited")
-                new_radius = min(self.radius, floor)
-        if new_radius != self.radius:
-            self._count("trust_shrink" if new_radius < self.radius else "trust_grow")
-        self.radius = new_radius
+        old = self.radius
+        self.radius = max(update_radius(self.radius, ratio, length), self.rho)  # 4.
+        if self.radius <= 1.5 * self.rho:
+            self.radius = self.rho
+        if self.radius != old:
+            self._count("trust_shrink" if self.radius < old else "trust_grow")
+        if ratio < 0.1 and self._unexplored(self.radius, self.theta0.size) is not None:
+            self._geometry_due = True  # 5. blame the geometry before the resolution
+        elif ratio < 0.1 and max(length, old) <= self.rho * (1 + _TIE):
+            self._refine(self._fit(self.centre)[1])
 
     def _notice_change(self) -> None:
         """A change of the system detected (more trials forgotten than before): the trust radius
@@ -501,39 +546,39 @@ class RobustARCHER(Learner):
             self.centre = int(np.argmin(self._distances))
         self.radius = max(self.radius, 1.0)
         if self.target is not None and self.n_told > self._warmup_size():
-            a, jac, _ = self._model(self.centre)
+            a, jac = self._fit(self.centre)
             step = np.linalg.pinv(jac, rcond=_RCOND) @ (self.target - a)
             self.radius = max(self.radius, float(np.linalg.norm(step)) * (1 + _TIE))
         self._pending = None
         self._cache = None
 
     def _update_centre(self) -> None:
-        """The centre: of the current centre, the newest trial and the best one, the trial whose
-        fit is closest to the target.
-
-        Each candidate is judged by its fit's intercept a (the model's value there), all with the
-        noise read around the current centre: without noise that is the trial's own feedback, so
-        the centre is the best trial; with noise it averages the neighbours, so one lucky shot
-        does not capture the centre.
+        """The centre: without noise, the best trial (the fit interpolates every trial, so its
+        value there is the trial's own feedback). With noise, of the current centre, the newest
+        trial and the best one, the trial whose fit is closest to the target: the fit averages
+        the neighbours, so one lucky shot does not capture the centre.
         """
         assert self.target is not None
-        candidates = dict.fromkeys([self.centre, self.n_told - 1, int(np.argmin(self._distances))])
-        noise = self._noise(self.centre)  # one noise level for every candidate
-        misses = {
-            i: float(np.linalg.norm(self._fit(i, noise)[0] - self.target)) for i in candidates
-        }
-        best = min(misses, key=lambda i: (misses[i], i))
-        if best != self.n_told - 1 and self.n_told - 1 != self.centre:
+        start = self._memory_start()
+        best = start + int(np.argmin(self._distances[start:]))
+        if self.sigma2 == 0:
+            self.centre = best
+            return
+        candidates = dict.fromkeys([self.centre, self.n_told - 1, best])
+        misses = {i: float(np.linalg.norm(self._fit(i)[0] - self.target)) for i in candidates}
+        chosen = min(misses, key=lambda i: (misses[i], i))
+        if chosen != self.n_told - 1 and self.n_told - 1 != self.centre:
             self._count("centre_kept")
-        self.centre = best
+        self.centre = chosen
 
     def _observe_failure(self, theta: Array) -> None:
-        """6. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre)."""
+        """6. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre), ρ ≤ Δ."""
         self._pending = None
         if not self._thetas:
             return
         gap = float(np.linalg.norm((theta - self._thetas[self.centre]) / self.scale))
         self.radius = 0.5 * min(self.radius, gap) if gap > 0 else 0.5 * self.radius
+        self.rho = min(self.rho, self.radius)
 
     # ------------------------------------------------------------------ state
     def _extra_state(self) -> dict[str, Any]:
@@ -542,8 +587,10 @@ class RobustARCHER(Learner):
             pending = {**self._pending, "theta": self._pending["theta"].tolist()}
         return {
             "radius": self.radius,
+            "rho": self.rho,
             "centre": self.centre,
             "sigma2": self.sigma2,
+            "errors": [list(e) for e in self._errors],
             "frame": None if self._frame is None else self._frame.tolist(),
             "pending": pending,
             "geometry_due": self._geometry_due,
@@ -552,8 +599,10 @@ class RobustARCHER(Learner):
 
     def _load_extra_state(self, extra: dict[str, Any]) -> None:
         self.radius = float(extra["radius"])
+        self.rho = float(extra.get("rho", self.radius))
         self.centre = int(extra["centre"])
         self.sigma2 = float(extra["sigma2"])
+        self._errors = [(float(e), float(g)) for e, g in extra.get("errors", [])]
         self._frame = None if extra["frame"] is None else np.array(extra["frame"], dtype=float)
         if self._frame is not None and self.target is not None:
             self._probes = simplex_probes(self._frame, self._warmup_size())
