@@ -9,7 +9,8 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 
 1. **Warm-up**: min(m, d) + 1 vertices of a randomly oriented regular simplex of radius 1 (in
    x) around θ₀, enough for a first map on the subspace they span (ARCHER's N = 3 for the
-   2-D archery feedback).
+   2-D archery feedback). If that first map is nearly blind (σ_min / σ_max of J below 1/3),
+   one probe along the least-explored direction comes before the first step.
 2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over the
    2(d + 1) trials nearest the centre x_c (5(d + 1) once noise is seen), weights
    w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) at distance g_i: without noise the nearest
@@ -56,6 +57,7 @@ from archer.learners.forgetting import stale_trials
 
 _RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
 _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
+_BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts as blind [ours]
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
 
@@ -372,6 +374,12 @@ class RobustARCHER(Learner):
             if direction is not None:
                 self._count("geometry_steps")
                 return self._theta(x_c + self.radius * direction)
+        sv = np.linalg.svd(jac, compute_uv=False)
+        if self.n_told == warmup and sv[-1] < _BLIND * sv[0]:  # 1. a nearly blind warm-up plane
+            direction = self._unexplored(self.rho, self.theta0.size)
+            if direction is not None:
+                self._count("geometry_steps")
+                return self._theta(x_c + self.rho * direction)
         while True:
             step, _ = lm_step(residual, jac, self.radius)  # 3. the step
             length = float(np.linalg.norm(step))
