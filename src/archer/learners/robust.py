@@ -22,8 +22,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    decides Δ (DFO-LS's rule [CFMR19]), which never falls below a resolution ρ_res. ρ_res falls
    by 10 only when steps of ρ_res are done: a failed step of that length in well-explored
    surroundings, or a model step shorter than ρ_res / 2 that gets no closer (DFO-LS's safety
-   phase). Its only floor is the noise radius Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`): without
-   noise there is none, and the distance keeps falling to rounding.
+   phase). Its only floor is the noise radius Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`), to which
+   it is raised once noise is seen: without noise there is none, and the distance keeps
+   falling to rounding.
 5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step,
    over the many step lengths of a session: noise is the part that does not shrink with the
    step. No flag: where the misses shrink, σ̂² = 0.
@@ -207,10 +208,11 @@ def noise_level(errors: Array, steps: Array) -> float:
 
     The model's prediction of a step of length g misses the feedback by noise (E‖e‖² = σ²,
     whatever g) plus what the affine model gets wrong (an error of J, ≈ g², and curvature,
-    ≈ g⁴), which vanishes as the steps shrink. So the noise shows as a plateau: between the
-    longest and the shortest third of the steps predicted so far (their medians g_L and g_S at
-    least 4 apart), the median squared miss falls by less than the steps do,
-    e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then σ̂² is e²_S.
+    ≈ g⁴), which vanishes as the steps shrink. So the noise shows as a plateau: from the
+    middle or the longest third of the steps predicted so far (median step g_L, at least 4 times
+    the shortest third's g_S) to the shortest third, the median squared miss falls by less than
+    the steps do, e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then
+    σ̂² is e²_S.
     One error per step, out of sample, over the many lengths a session steps at; with fewer
     than six steps, or steps that span too little, there is no evidence of noise yet.
     """
@@ -218,14 +220,13 @@ def noise_level(errors: Array, steps: Array) -> float:
         return 0.0
     order = np.argsort(steps, kind="stable")
     third = errors.size // 3
-    short, long = order[:third], order[-third:]
-    g_short, g_long = float(np.median(steps[short])), float(np.median(steps[long]))
-    if g_short <= 0 or g_long < 4.0 * g_short:
+    groups = [order[:third], order[third:-third], order[-third:]]
+    g = [float(np.median(steps[i])) for i in groups]
+    e = [float(np.median(errors[i])) for i in groups]
+    if g[0] <= 0:
         return 0.0
-    e_short, e_long = float(np.median(errors[short])), float(np.median(errors[long]))
-    if e_short <= e_long * (g_short / g_long):
-        return 0.0
-    return e_short
+    plateau = any(g[k] >= 4.0 * g[0] and e[0] > e[k] * (g[0] / g[k]) for k in (1, 2))
+    return e[0] if plateau else 0.0
 
 
 def noise_radius(sigma2: float, jac: Array) -> float:
@@ -339,8 +340,9 @@ class RobustARCHER(Learner):
     def stationary(self) -> bool:
         """Whether the centre is a stationary point of ‖r − r_T‖² that misses the target.
 
-        True when the model's gradient Jᵀ F is below 10⁻⁶ ‖J‖ ‖F‖ (F = a − r_T at the centre,
-        scale-free): the remaining miss is orthogonal to every change θ can make.
+        True when the model's gradient Jᵀ F is below 10⁻⁴ ‖J‖ ‖F‖ (F = a − r_T at the centre,
+        scale-free; a J fitted at the rounding scale is good to about that): the remaining miss
+        is orthogonal to every change θ can make.
         """
         if self._probes is None or self.n_told <= len(self._probes):
             return False
@@ -348,7 +350,7 @@ class RobustARCHER(Learner):
         assert self.target is not None
         residual = a - self.target
         size = np.linalg.norm(jac, 2) * np.linalg.norm(residual)
-        return bool(size > 0 and np.linalg.norm(jac.T @ residual) <= 1e-6 * size)
+        return bool(size > 0 and np.linalg.norm(jac.T @ residual) <= 1e-4 * size)
 
     # ------------------------------------------------------------------ ask
     def _propose(self) -> Array:
@@ -518,6 +520,11 @@ class RobustARCHER(Learner):
             self.sigma2 = noise_level(errors, steps)
         self._notice_change()
         self._update_centre()
+        if self.sigma2 > 0:  # 4. the resolution is raised to the noise once the noise is seen
+            floor = self._floor(self._fit(self.centre)[1])
+            if self.rho < floor:
+                self._count("noise_limited")
+                self.rho, self.radius = floor, max(self.radius, floor)
         if not stepped:
             return  # a probe, or a θ the learner did not propose: no ratio test
         assert pending is not None
