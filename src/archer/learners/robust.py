@@ -209,10 +209,10 @@ def noise_level(errors: Array, steps: Array) -> float:
     The model's prediction of a step of length g misses the feedback by noise (E‖e‖² = σ²,
     whatever g) plus what the affine model gets wrong (an error of J, ≈ g², and curvature,
     ≈ g⁴), which vanishes as the steps shrink. So the noise shows as a plateau: from the
-    middle or the longest third of the steps predicted so far (median step g_L, at least 4 times
-    the shortest third's g_S) to the shortest third, the median squared miss falls by less than
-    the steps do, e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then
-    σ̂² is e²_S.
+    longest third of the steps predicted so far (median step g_L, at least 4 times the shortest
+    third's g_S) to the shortest third, the median squared miss falls by less than the steps
+    do, e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then σ̂² is
+    e²_S.
     One error per step, out of sample, over the many lengths a session steps at; with fewer
     than six steps, or steps that span too little, there is no evidence of noise yet.
     """
@@ -225,7 +225,7 @@ def noise_level(errors: Array, steps: Array) -> float:
     e = [float(np.median(errors[i])) for i in groups]
     if g[0] <= 0:
         return 0.0
-    plateau = any(g[k] >= 4.0 * g[0] and e[0] > e[k] * (g[0] / g[k]) for k in (1, 2))
+    plateau = g[2] >= 4.0 * g[0] and e[0] > e[2] * (g[0] / g[2])
     return e[0] if plateau else 0.0
 
 
