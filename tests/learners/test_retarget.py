@@ -48,7 +48,7 @@ def test_retarget_opens_the_trust_radius_to_the_step_to_the_new_target():
     learner = converged()
     learner.radius = 0.01  # as a converged session may leave it
     learner.retarget([0.2, 0.0])
-    a, jac, _ = learner._model(learner.centre)
+    a, jac = learner._fit(learner.centre)
     step = np.linalg.pinv(jac) @ (learner.target - a)
     assert learner.radius >= np.linalg.norm(step)
 

@@ -181,8 +181,10 @@ def test_the_resolution_falls_by_ten_only_when_steps_of_it_are_done():
         rhos.append(learner.rho)
     rhos = np.array(rhos)
     falls = rhos[1:] / rhos[:-1]
-    assert np.all(falls[falls != 1.0] == pytest.approx(0.1))  # only ever cut by ten
-    assert learner.counters["resolution_cuts"] == np.count_nonzero(falls != 1.0) >= 3
+    cuts = falls[falls < 1.0]
+    assert cuts.size >= 3 and np.all(cuts[:3] == pytest.approx(0.1))  # by ten, until a floor
+    assert np.all(falls <= 1.0)  # never raised without noise
+    assert learner.counters["resolution_cuts"] == cuts.size
     assert np.all(np.array(drive(learner, rosenbrock, 5)) >= learner.rho)  # Δ ≥ ρ
 
 

@@ -36,7 +36,8 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 8. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
    Δ below its distance from the centre; nothing non-finite enters the state.
 9. **Forgetting**: trials older than a change of the system that the change detector of
-   :mod:`~archer.learners.forgetting` finds are left out of every fit; on a stationary system
+   :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
+   make a map, the old trials' J is kept with the new trials' offset); on a stationary system
    nothing is.
 
 Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``resolution_cuts``,
@@ -386,7 +387,8 @@ class RobustARCHER(Learner):
             step, _ = lm_step(residual, jac, self.radius)  # 3. the step
             length = float(np.linalg.norm(step))
             after = residual + jac @ step
-            if length >= 0.5 * self.rho or after @ after <= 0.01 * (residual @ residual):
+            closer = after @ after <= 0.01 * (residual @ residual)
+            if length >= 0.5 * self.rho or (closer and length >= self._rounding()):
                 break  # a step of at least ρ / 2, or one the model says gets 10 times closer
             # the model's best is within the resolution and no closer: explore at ρ, or refine
             # ρ (DFO-LS's safety phase)
@@ -423,11 +425,13 @@ class RobustARCHER(Learner):
         assert self.target is not None
         return min(self.target.size, self.theta0.size)
 
+    def _rounding(self) -> float:
+        """The shortest step that rounding leaves distinct from the centre (×10³ margin)."""
+        return 1e-13 * max(1.0, float(np.max(np.abs(self._x()[self.centre]))))
+
     def _floor(self, jac: Array) -> float:
         """The least resolution: the noise radius (:func:`noise_radius`), or rounding."""
-        x_c = self._x()[self.centre]
-        rounding = 1e-13 * max(1.0, float(np.max(np.abs(x_c))))
-        return max(noise_radius(self.sigma2, jac), rounding)
+        return max(noise_radius(self.sigma2, jac), self._rounding())
 
     def _refine(self, jac: Array) -> bool:
         """ρ ← max(ρ / 10, floor), Δ ← max(ρ_old / 2, ρ) [CFMR19]; False at the floor."""
@@ -460,10 +464,11 @@ class RobustARCHER(Learner):
         out: Array = self.scale * x
         return out
 
-    def _local(self, centre: int) -> tuple[Array, Array, Array]:
-        """The 5(d + 1) trials nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
+    def _local(self, centre: int, start: int | None = None) -> tuple[Array, Array, Array]:
+        """The 2(d + 1) (with noise 5(d + 1)) trials since ``start`` (default: since the last
+        change of the system) nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
         x_all, feedback_all = self._arrays()
-        start = self._memory_start()  # forget what a change of the system made stale
+        start = self._memory_start() if start is None else start
         x = x_all[start:] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
         order = nearest(gaps, (2 if self.sigma2 == 0 else 5) * (x.shape[1] + 1))
@@ -497,7 +502,14 @@ class RobustARCHER(Learner):
         if key not in self._fits:
             x, feedback, gaps = self._local(centre)
             curvature2 = self._curvature() if self.sigma2 > 0 else 1.0
-            self._store(key, fit_affine(x, feedback, fit_weights(gaps, self.sigma2, curvature2)))
+            a, jac = fit_affine(x, feedback, fit_weights(gaps, self.sigma2, curvature2))
+            if x.shape[0] <= self.theta0.size + 1 and self._memory_start() > 0:
+                # 9. too few trials since a change for a map: the old trials' J (a change
+                # moves the offsets far more than the map), the new trials' offset
+                old_x, old_feedback, old_gaps = self._local(centre, start=0)
+                jac = fit_affine(old_x, old_feedback, fit_weights(old_gaps, self.sigma2, 1.0))[1]
+                a = np.mean(feedback - x @ jac.T, axis=0)
+            self._store(key, (a, jac))
         fit: tuple[Array, Array] = self._fits[key]
         return fit
 
@@ -518,15 +530,15 @@ class RobustARCHER(Learner):
             self._errors.append((float(miss @ miss), pending["step"]))
             errors, steps = np.array(self._errors).T
             self.sigma2 = noise_level(errors, steps)
-        self._notice_change()
+        changed = self._notice_change()
         self._update_centre()
         if self.sigma2 > 0:  # 4. the resolution is raised to the noise once the noise is seen
             floor = self._floor(self._fit(self.centre)[1])
             if self.rho < floor:
                 self._count("noise_limited")
                 self.rho, self.radius = floor, max(self.radius, floor)
-        if not stepped:
-            return  # a probe, or a θ the learner did not propose: no ratio test
+        if not stepped or changed:
+            return  # a probe, a θ the learner did not propose, or a new system: no ratio test
         assert pending is not None
         before, predicted, length = pending["before"], pending["predicted"], pending["step"]
         miss = feedback - self.target
@@ -543,14 +555,18 @@ class RobustARCHER(Learner):
         elif ratio < 0.1 and max(length, old) <= self.rho * (1 + _TIE):
             self._refine(self._fit(self.centre)[1])
 
-    def _notice_change(self) -> None:
-        """A change of the system detected (more trials forgotten than before): the trust radius
-        learned on the old system starts again from 1 (``changes_detected``)."""
+    def _notice_change(self) -> bool:
+        """A change of the system detected (more trials forgotten than before): the resolution
+        and the trust radius learned on the old system start again from 1
+        (``changes_detected``). Returns whether it was."""
         start = self._memory_start()
-        if start > self.forgotten:
+        changed = start > self.forgotten
+        if changed:
             self._count("changes_detected")
-            self.radius = max(self.radius, 1.0)
+            self.rho = max(self.rho, 1.0)
+            self.radius = max(self.radius, self.rho)
         self.forgotten = start
+        return changed
 
     def _retargeted(self) -> None:
         """A new target or old trials. Old trials alone: centre on the one closest to the
