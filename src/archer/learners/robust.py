@@ -486,14 +486,15 @@ class RobustARCHER(Learner):
         return start
 
     def _curvature(self) -> float:
-        """ĉ², the curvature term of the prediction errors (1 before any evidence)."""
+        """ĉ², the curvature term of the prediction errors: the median of (e² − σ̂²)⁺ / g⁴ over
+        the steps (1 before any evidence)."""
         if len(self._errors) < 4:
             return 1.0
-        from scipy.optimize import nnls
-
         errors, steps = np.array(self._errors).T
-        (_, curvature2), _ = nnls(np.column_stack([np.ones(errors.size), steps**4]), errors)
-        return max(float(curvature2), 1e-300)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            excess = np.maximum(errors - self.sigma2, 0.0) / steps**4
+        excess = excess[np.isfinite(excess)]
+        return max(float(np.median(excess)), 1e-300) if excess.size else 1.0
 
     def _fit(self, centre: int) -> tuple[Array, Array]:
         """(a, J) of :func:`fit_affine` around trial ``centre`` with the weights of
