@@ -37,8 +37,8 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    Δ below its distance from the centre; nothing non-finite enters the state.
 9. **Forgetting**: trials older than a change of the system that the change detector of
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
-   make a map, the old trials' J is kept with the new trials' offset); on a stationary system
-   nothing is.
+   make a map, the old trials' J is kept, corrected by the least change that fits the new
+   ones); on a stationary system nothing is.
 
 Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``resolution_cuts``,
 ``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
@@ -418,7 +418,8 @@ class RobustARCHER(Learner):
         x = self._x()
         reach = max(2.0 * self.radius, 10.0 * self.rho)
         rank = self._rank() if rank is None else rank
-        return least_explored(x - x[self.centre], length, rank, reach)
+        memory = x[self._memory_start() :]  # what a change made stale explores nothing
+        return least_explored(memory - x[self.centre], length, rank, reach)
 
     def _rank(self) -> int:
         """How many directions a step can use: min(m, d)."""
@@ -504,15 +505,27 @@ class RobustARCHER(Learner):
             x, feedback, gaps = self._local(centre)
             curvature2 = self._curvature() if self.sigma2 > 0 else 1.0
             a, jac = fit_affine(x, feedback, fit_weights(gaps, self.sigma2, curvature2))
-            if x.shape[0] <= self.theta0.size + 1 and self._memory_start() > 0:
+            start = self._memory_start()
+            if x.shape[0] <= self.theta0.size + 1 and start > 0:
                 # 9. too few trials since a change for a map: the old trials' J (a change
-                # moves the offsets far more than the map), the new trials' offset
-                old_x, old_feedback, old_gaps = self._local(centre, start=0)
-                jac = fit_affine(old_x, old_feedback, fit_weights(old_gaps, self.sigma2, 1.0))[1]
-                a = np.mean(feedback - x @ jac.T, axis=0)
+                # moves the offsets far more than the map), corrected by the least change that
+                # fits the new trials (Broyden's idea)
+                prior = self._wide_map(centre, start)
+                weights = fit_weights(gaps, self.sigma2, curvature2)
+                a, correction = fit_affine(x, feedback - x @ prior.T, weights)
+                jac = prior + correction
             self._store(key, (a, jac))
         fit: tuple[Array, Array] = self._fits[key]
         return fit
+
+    def _wide_map(self, centre: int, end: int) -> Array:
+        """J of the unweighted affine fit to the 5(d + 1) trials before ``end`` nearest trial
+        ``centre``: a secant over the scale those trials span, not a tangent at the finest one
+        (which a converged session knows only to rounding)."""
+        x_all, feedback_all = self._arrays()
+        x = x_all[:end] - x_all[centre]
+        order = nearest(np.sqrt(np.einsum("ij,ij->i", x, x)), 5 * (x.shape[1] + 1))
+        return fit_affine(x[order], feedback_all[:end][order], np.ones(order.size))[1]
 
     def _store(self, key: tuple[Any, ...], value: Any) -> None:
         self._fits = {k: v for k, v in self._fits.items() if k[2] == self.n_told}
@@ -533,6 +546,8 @@ class RobustARCHER(Learner):
             self.sigma2 = noise_level(errors, steps)
         changed = self._notice_change()
         self._update_centre()
+        if changed:  # the first step on the new system is not cut
+            self.radius = max(self.radius, self._reach_to_target())
         if self.sigma2 > 0:  # 4. the resolution is raised to the noise once the noise is seen
             floor = self._floor(self._fit(self.centre)[1])
             if self.rho < floor:
@@ -576,13 +591,18 @@ class RobustARCHER(Learner):
         so the first step is not cut."""
         if self._distances and self.n_prior == self.n_told:
             self.centre = int(np.argmin(self._distances))
-        self.radius = max(self.radius, 1.0)
-        if self.target is not None and self.n_told > self._warmup_size():
-            a, jac = self._fit(self.centre)
-            step = np.linalg.pinv(jac, rcond=_RCOND) @ (self.target - a)
-            self.radius = max(self.radius, float(np.linalg.norm(step)) * (1 + _TIE))
         self._pending = None
         self._cache = None
+        self.radius = max(self.radius, 1.0, self._reach_to_target())
+
+    def _reach_to_target(self) -> float:
+        """The length of the Gauss–Newton step from the centre to the target (0 before the
+        warm-up is done), so that a first step after a new target or a change is not cut."""
+        if self.target is None or self.n_told <= self._warmup_size():
+            return 0.0
+        a, jac = self._fit(self.centre)
+        step = np.linalg.pinv(jac, rcond=_RCOND) @ (self.target - a)
+        return float(np.linalg.norm(step)) * (1 + _TIE)
 
     def _update_centre(self) -> None:
         """The centre: without noise, the best trial (the fit interpolates every trial, so its
