@@ -320,6 +320,7 @@ class RobustARCHER(Learner):
         self._probes: Array | None = None
         self._pending: dict[str, Any] | None = None  # what the last ask proposed, and why
         self._geometry_due = False
+        self._aim_wide = False  # the next step is a long aim at a new target (retarget)
         self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
         self._cache: tuple[Array, Array] | None = None
         self.forgotten = 0  # trials before this one are older than the last detected change
@@ -370,6 +371,8 @@ class RobustARCHER(Learner):
         x_c = x[self.centre]
         a, jac = self._fit(self.centre)  # 2. the fit
         assert self.target is not None
+        if self._aim_wide:  # a long aim after a retarget: the secant, not the finest tangent
+            jac = self._wide_map(self.centre, self.n_told)
         residual = a - self.target
         if self._geometry_due:  # 5. after a failed step in a poorly explored region
             self._geometry_due = False
@@ -535,6 +538,7 @@ class RobustARCHER(Learner):
     def _observe(self, theta: Array, feedback: Array) -> None:
         assert self.target is not None
         pending, self._pending = self._pending, None
+        self._aim_wide = False
         if self.n_told < 2:
             return
         stepped = pending is not None and np.array_equal(theta, pending["theta"])
@@ -572,15 +576,13 @@ class RobustARCHER(Learner):
             self._refine(self._fit(self.centre)[1])
 
     def _notice_change(self) -> bool:
-        """A change of the system detected (more trials forgotten than before): the resolution
-        and the trust radius learned on the old system start again from 1
-        (``changes_detected``). Returns whether it was."""
+        """A change of the system detected (more trials forgotten than before), counted in
+        ``changes_detected``. The resolution stays: the geometry is judged on the trials since
+        the change, so probes at the resolution rebuild the map. Returns whether it was."""
         start = self._memory_start()
         changed = start > self.forgotten
         if changed:
             self._count("changes_detected")
-            self.rho = max(self.rho, 1.0)
-            self.radius = max(self.radius, self.rho)
         self.forgotten = start
         return changed
 
@@ -594,6 +596,7 @@ class RobustARCHER(Learner):
         self._pending = None
         self._cache = None
         self.radius = max(self.radius, 1.0, self._reach_to_target())
+        self._aim_wide = self.n_told > self._warmup_size()
 
     def _reach_to_target(self) -> float:
         """The length of the Gauss–Newton step from the centre to the target (0 before the
@@ -646,6 +649,7 @@ class RobustARCHER(Learner):
             "frame": None if self._frame is None else self._frame.tolist(),
             "pending": pending,
             "geometry_due": self._geometry_due,
+            "aim_wide": self._aim_wide,
             "forgotten": self.forgotten,
         }
 
@@ -663,4 +667,5 @@ class RobustARCHER(Learner):
             pending = {**pending, "theta": np.array(pending["theta"], dtype=float)}
         self._pending = pending
         self._geometry_due = bool(extra["geometry_due"])
+        self._aim_wide = bool(extra.get("aim_wide", False))
         self.forgotten = int(extra.get("forgotten", 0))
