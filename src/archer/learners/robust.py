@@ -60,6 +60,7 @@ from archer.learners.forgetting import stale_trials
 _RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
 _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
 _BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts as blind [ours]
+_RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
 
@@ -124,8 +125,8 @@ def fit_weights(gaps: Array, sigma2: float, curvature2: float) -> Array:
     everywhere) plus curvature (≈ c g², growing away from the centre). A trial with zero expected
     miss (the centre itself, without noise) gets w = ∞: the fit interpolates it.
     """
-    variance = sigma2 + curvature2 * gaps**4
-    with np.errstate(divide="ignore", over="ignore"):  # w = ∞ is meant: fit_affine takes it
+    with np.errstate(divide="ignore", over="ignore"):  # w = ∞ or 0 is meant: fit_affine takes it
+        variance = sigma2 + curvature2 * gaps**4
         weights: Array = 1.0 / variance
     return weights
 
@@ -147,6 +148,8 @@ def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]
         ``(a, J)``, shapes ``(m,)`` and ``(m, d)``.
     """
     infinite = np.isinf(weights)
+    if not infinite.any() and not weights.sum() > 0:  # every weight underflowed: all alike
+        weights = np.ones_like(weights)
     p = infinite / infinite.sum() if infinite.any() else weights / weights.sum()
     x_mean, r_mean = p @ x, p @ feedback
     finite = np.where(infinite, 0.0, weights)
@@ -173,27 +176,35 @@ def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
     s, b, vt = s[keep], (u.T @ residual)[keep], vt[keep]
     if s.size == 0 or not np.any(b):
         return np.zeros(jac.shape[1]), False
-    coef = -b / s
-    length = float(np.linalg.norm(coef))
+    with np.errstate(over="ignore"):  # an overflowing Gauss–Newton step is simply too long
+        coef = -b / s
+        length = _norm(coef)
     if length <= radius * (1 + _TIE):
         return coef @ vt, False
-    lam = 0.0
+    s, b = s / s[0], b / s[0]  # the same step with J / s₁ (λ / s₁²): no overflow in s²
+    lam = 0.0 if np.isfinite(length) else _norm(s * b) / radius  # there, ‖δ(λ)‖ ≤ Δ
     for _ in range(50):
         coef = -s * b / (s**2 + lam)
-        length = float(np.linalg.norm(coef))
+        length = _norm(coef)
         if abs(length - radius) <= 1e-10 * radius:
             break
-        slope = -np.sum(s**2 * b**2 / (s**2 + lam) ** 3) / length  # d‖δ‖/dλ
+        slope = -length * np.sum((coef / length) ** 2 / (s**2 + lam))  # d‖δ‖/dλ
         lam = max(lam + (length - radius) / (-slope) * (length / radius), 0.0)
     return (coef * (radius / length)) @ vt, True
+
+
+def _norm(v: Array) -> float:
+    """‖v‖ without overflow in the squares (inf only when an entry is)."""
+    top = float(np.max(np.abs(v))) if v.size else 0.0
+    return top * float(np.linalg.norm(v / top)) if 0 < top < np.inf else top
 
 
 def update_radius(radius: float, ratio: float, step: float) -> float:
     """The trust-region radius after a step of length ‖δ‖ with ratio ρ [CGT00, CFMR19].
 
     ρ < 0.1: Δ ← min(Δ / 2, ‖δ‖); 0.1 ≤ ρ < 0.7: Δ ← max(Δ / 2, ‖δ‖); ρ ≥ 0.7:
-    Δ ← max(2Δ, 4‖δ‖). A failed short step shrinks Δ to the step, a good step on the boundary
-    quadruples it. Thresholds and factors are DFO-LS's defaults (η₁ = 0.1, η₂ = 0.7,
+    Δ ← min(max(2Δ, 4‖δ‖), 10¹⁰). A failed short step shrinks Δ to the step, a good step on
+    the boundary quadruples it. Thresholds and factors are DFO-LS's defaults (η₁ = 0.1, η₂ = 0.7,
     γ_dec = 0.5, γ_inc = 2, γ̄_inc = 4) [CFMR19]; the resolution ρ bounds Δ from below
     (:meth:`RobustARCHER._observe`).
     """
@@ -201,7 +212,7 @@ def update_radius(radius: float, ratio: float, step: float) -> float:
         return min(0.5 * radius, step)
     if ratio < 0.7:
         return max(0.5 * radius, step)
-    return max(2.0 * radius, 4.0 * step)
+    return min(max(2.0 * radius, 4.0 * step), _RADIUS_MAX)
 
 
 def noise_level(errors: Array, steps: Array) -> float:
@@ -509,14 +520,20 @@ class RobustARCHER(Learner):
             curvature2 = self._curvature() if self.sigma2 > 0 else 1.0
             a, jac = fit_affine(x, feedback, fit_weights(gaps, self.sigma2, curvature2))
             start = self._memory_start()
-            if x.shape[0] <= self.theta0.size + 1 and start > 0:
+            prior = (
+                self._wide_map(centre, start)
+                if 0 < start and x.shape[0] <= x.shape[1] + 1
+                else None
+            )
+            if prior is not None and np.all(np.isfinite(prior)):
                 # 9. too few trials since a change for a map: the old trials' J (a change
                 # moves the offsets far more than the map), corrected by the least change that
                 # fits the new trials (Broyden's idea)
-                prior = self._wide_map(centre, start)
                 weights = fit_weights(gaps, self.sigma2, curvature2)
-                a, correction = fit_affine(x, feedback - x @ prior.T, weights)
-                jac = prior + correction
+                with np.errstate(over="ignore", invalid="ignore"):  # kept only if finite
+                    a_new, correction = fit_affine(x, feedback - x @ prior.T, weights)
+                if np.all(np.isfinite(a_new)) and np.all(np.isfinite(correction)):
+                    a, jac = a_new, prior + correction
             self._store(key, (a, jac))
         fit: tuple[Array, Array] = self._fits[key]
         return fit
@@ -550,8 +567,8 @@ class RobustARCHER(Learner):
             self.sigma2 = noise_level(errors, steps)
         changed = self._notice_change()
         self._update_centre()
-        if changed:  # the first step on the new system is not cut
-            self.radius = max(self.radius, self._reach_to_target())
+        if changed:  # the first step on the new system is not cut, up to Δ₀
+            self.radius = max(self.radius, min(self._reach_to_target(), _RADIUS0))
         if self.sigma2 > 0:  # 4. the resolution is raised to the noise once the noise is seen
             floor = self._floor(self._fit(self.centre)[1])
             if self.rho < floor:
@@ -604,8 +621,9 @@ class RobustARCHER(Learner):
         if self.target is None or self.n_told <= self._warmup_size():
             return 0.0
         a, jac = self._fit(self.centre)
-        step = np.linalg.pinv(jac, rcond=_RCOND) @ (self.target - a)
-        return float(np.linalg.norm(step)) * (1 + _TIE)
+        with np.errstate(over="ignore", invalid="ignore"):  # capped right below
+            length = float(np.linalg.norm(np.linalg.pinv(jac, rcond=_RCOND) @ (self.target - a)))
+        return min(length * (1 + _TIE), _RADIUS_MAX) if np.isfinite(length) else _RADIUS_MAX
 
     def _update_centre(self) -> None:
         """The centre: without noise, the best trial (the fit interpolates every trial, so its
@@ -620,7 +638,8 @@ class RobustARCHER(Learner):
             self.centre = best
             return
         candidates = dict.fromkeys([self.centre, self.n_told - 1, best])
-        misses = {i: float(np.linalg.norm(self._fit(i)[0] - self.target)) for i in candidates}
+        with np.errstate(over="ignore"):  # a miss beyond 1e154 is inf, and loses
+            misses = {i: float(np.linalg.norm(self._fit(i)[0] - self.target)) for i in candidates}
         chosen = min(misses, key=lambda i: (misses[i], i))
         if chosen != self.n_told - 1 and self.n_told - 1 != self.centre:
             self._count("centre_kept")
