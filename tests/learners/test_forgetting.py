@@ -105,3 +105,30 @@ def test_on_a_stationary_system_the_detector_changes_nothing():
     without = misses_after(10**6, 0.0, 0.005)
     assert "changes_detected" not in with_memory.counters
     np.testing.assert_array_equal(with_memory.history.thetas, without.history.thetas)
+
+
+def test_after_a_jump_the_old_map_with_the_new_offset_aims_the_next_trial():
+    """A jump of the offset alone: two trials after the one that showed it, the learner is exact,
+    because the old trials' J is kept (corrected by the new trials) while too few new trials
+    make a map (the first is cut at Δ₀ = 4 scales)."""
+    f = linear_system(20, 0.0, 5)
+    learner = RobustARCHER(np.zeros(3), [0.3, -0.2], seed=0, change_alpha=1e-3)
+    run_session(f, learner, 22)  # 20 on the old system, 2 on the new
+    assert learner.counters.get("changes_detected", 0) == 1
+    theta = learner.ask()
+    assert np.linalg.norm(A @ theta) < 1e-9  # A θ + shift = target
+
+
+def test_forgetting_on_a_steep_problem_stays_finite_and_quiet():
+    """Residuals of 1e150 (the MGH Biggs problem far from its start) with forgetting on: no
+    overflow, no warning, nothing non-finite proposed."""
+    import warnings
+
+    from archer.tasks.presets import make_task
+
+    task = make_task("mgh_biggs_exp6", 0)
+    learner = RobustARCHER(task.theta0, seed=0, change_alpha=1e-3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = run_session(task, learner, 120)
+    assert np.all(np.isfinite(result.thetas)) and np.all(np.isfinite(learner.radius))

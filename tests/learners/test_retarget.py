@@ -106,3 +106,16 @@ def test_a_learner_whose_state_depends_on_the_old_target_refuses():
         learner.retarget([0.1, 0.0])
     with pytest.raises(TypeError, match="'power' cannot be started from old trials"):
         PoWER.from_history(np.ones((2, 3)), np.ones((2, 2)))
+
+
+def test_the_first_aim_after_a_retarget_uses_the_secant_of_the_trials():
+    """A converged session knows the tangent only at its finest scale; a new point 20 cm away is
+    hit at the first trial when the step uses the secant over the session's trials."""
+    rng = np.random.default_rng(7)
+    hits = 0
+    for seed in range(10):
+        learner = converged(trials=30, seed=seed)
+        goal = rng.uniform(-0.2, 0.2, 2)
+        learner.retarget(goal)
+        hits += np.linalg.norm(ArcheryTask().evaluate(learner.ask()).feedback - goal) < 0.05
+    assert hits >= 9
