@@ -391,8 +391,8 @@ class RobustARCHER(Learner):
             if direction is not None:
                 self._count("geometry_steps")
                 return self._theta(x_c + self.radius * direction)
-        sv = np.linalg.svd(jac, compute_uv=False)
-        if self.n_told == warmup and sv[-1] < _BLIND * sv[0]:  # 1. a nearly blind warm-up plane
+        sv = np.linalg.svd(jac, compute_uv=False) if self.n_told == warmup else None
+        if sv is not None and sv[-1] < _BLIND * sv[0]:  # 1. a nearly blind warm-up plane
             direction = self._unexplored(self.rho, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
