@@ -9,6 +9,7 @@ reduces it with its ``reward`` callable.
 from __future__ import annotations
 
 import dataclasses
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple, TypeVar
@@ -277,12 +278,19 @@ class Learner(ABC):
         bit_generator = getattr(np.random, rng_state["bit_generator"])()
         bit_generator.state = rng_state
         learner.rng = np.random.Generator(bit_generator)
-        for theta, fb in zip(state["thetas"], state["feedback"], strict=True):
-            fb_arr = np.array(fb, dtype=float)
-            target = learner.target if learner.target is not None else np.zeros_like(fb_arr)
-            learner._thetas.append(np.array(theta, dtype=float))
-            learner._feedback.append(fb_arr)
-            learner._distances.append(float(np.linalg.norm(fb_arr - target)))
+        if state["thetas"]:  # one array each, then rows: a long history loads in one go
+            thetas = np.array(state["thetas"], dtype=float)
+            feedback = np.array(state["feedback"], dtype=float)
+            if thetas.shape[0] != feedback.shape[0]:
+                raise ValueError(
+                    f"state has {thetas.shape[0]} thetas but {feedback.shape[0]} feedback rows"
+                )
+            goal = learner.target if learner.target is not None else np.zeros(feedback.shape[1])
+            misses = feedback - goal
+            learner._thetas = list(thetas)
+            learner._feedback = list(feedback)
+            # √(e·e) per row is what np.linalg.norm computes for a vector, bit for bit
+            learner._distances = [math.sqrt(float(e @ e)) for e in misses]
         learner._failures = [np.array(t, dtype=float) for t in state.get("failures", [])]
         learner.counters = dict(state["counters"])
         learner.n_prior = int(state.get("n_prior", 0))
