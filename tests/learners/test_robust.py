@@ -357,3 +357,12 @@ def test_solves_the_paper_task_in_a_small_seeded_batch():
         firsts.append(result.first_hit(0.05))
     assert all(f is not None and f <= 10 for f in firsts)
     assert np.mean(firsts) < 5.07  # DFO-LS's mean on 1,000 sessions (docs/benchmark.md)
+
+
+def test_a_state_whose_columns_disagree_is_refused_naming_both_lengths():
+    learner = RobustARCHER([-1.2, 1.0], seed=4)
+    drive(learner, rosenbrock, 5)
+    state = learner.state_dict()
+    state["feedback"] = state["feedback"][:-1]
+    with pytest.raises(ValueError, match="5 thetas but 4 feedback rows"):
+        RobustARCHER.from_state(state)
