@@ -159,7 +159,7 @@ def test_dfols_starts_from_a_random_frame_and_converges_on_the_paper_task():
     probes = asked[1:4] - THETA0
     np.testing.assert_allclose(probes @ probes.T, 0.25 * np.eye(3), atol=1e-12)  # ρ_beg = 0.5
     assert TASK.evaluate(learner.best.theta).distance < 1e-3
-    worker = learner._worker
+    worker = learner._solver
     learner.close()
     if worker is not None:
         worker.thread.join(timeout=5)
@@ -194,7 +194,7 @@ def test_dfols_worker_thread_ends_when_the_learner_is_garbage_collected():
 
     learner = DFOLS(THETA0, seed=0)
     _drive(learner, 6)  # past the start probes: a worker thread waits for feedback
-    worker = learner._worker
+    worker = learner._solver
     assert worker is not None and worker.thread.is_alive()
     del learner
     gc.collect()

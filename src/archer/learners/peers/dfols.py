@@ -6,9 +6,10 @@ closest relative of ARCHER, since both fit a linear model of the feedback vector
 trials. It is a function, ``dfols.solve(objfun, x0)``, that calls ``objfun`` itself. The
 adapter inverts the control:
 
-1. ``solve`` runs on a worker thread; its ``objfun(x)`` hands x to ``ask`` through a queue and
-   blocks until ``tell`` hands back the feedback minus the target (the residual vector).
-   Exactly one side runs at a time, so the run is as deterministic as DFO-LS itself.
+1. ``solve`` runs on a worker thread (:mod:`archer.learners.peers._thread`); its ``objfun(x)``
+   hands x to ``ask`` and blocks until ``tell`` hands back the feedback minus the target (the
+   residual vector). Exactly one side runs at a time, so the run is as deterministic as DFO-LS
+   itself.
 2. The start: θ₀ and d probes θ₀ + ρ_beg qᵢ along a random orthonormal frame qᵢ drawn from the
    learner's Generator (DFO-LS would use the coordinate axes, making every session identical);
    they are passed to ``solve`` as its ``EvaluationDatabase``, so DFO-LS builds its first model
@@ -22,16 +23,13 @@ growing, or restarts. The adapter uses none of them (``objfun_has_noise=False`` 
 ``restarts.use_restarts=False``: DFO-LS is told nothing about the noise, like every learner),
 so the global RNG is never touched; a test checks this.
 
-State round trip: see :mod:`archer.learners._adapter`; a restored learner replays the history
+State round trip: see :mod:`archer.learners.peers._replay`; a restored learner replays the history
 through a fresh worker thread. Call :meth:`DFOLS.close` (or let it be garbage-collected) to end
 the worker thread.
 """
 
 from __future__ import annotations
 
-import queue
-import threading
-import weakref
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -39,63 +37,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, positive
-from archer.learners.peers._replay import SequentialReplayLearner, require
+from archer.learners.peers._replay import require
+from archer.learners.peers._thread import Solve, SolverThread, ThreadedSolverLearner
 from archer.learners.robust import random_frame
-
-
-class _Stop(BaseException):
-    """Raised inside ``objfun`` to end a worker whose learner is gone (not an ``Exception``, so
-    no ``except Exception`` inside DFO-LS can swallow it)."""
-
-
-_STOP = object()
-
-
-class _Worker:
-    """One ``dfols.solve`` call on a daemon thread, talking through two one-slot queues."""
-
-    def __init__(self, dfols: Any, start: Any, rhobeg: float, maxfun: int) -> None:
-        self.asks: queue.Queue[tuple[str, Any]] = queue.Queue(maxsize=1)
-        self.tells: queue.Queue[Any] = queue.Queue(maxsize=1)
-        self.thread = threading.Thread(
-            target=self._run, args=(dfols, start, rhobeg, maxfun), daemon=True
-        )
-        self.thread.start()
-
-    def _objfun(self, x: Array) -> Array:
-        self.asks.put(("ask", np.array(x, dtype=float)))
-        reply = self.tells.get()
-        if reply is _STOP:
-            raise _Stop
-        return np.asarray(reply, dtype=float)
-
-    def _run(self, dfols: Any, start: Any, rhobeg: float, maxfun: int) -> None:
-        try:
-            soln = dfols.solve(
-                self._objfun,
-                start,
-                rhobeg=rhobeg,
-                rhoend=1e-10,
-                maxfun=maxfun,
-                objfun_has_noise=False,
-                user_params={"restarts.use_restarts": False},
-                do_logging=False,
-            )
-            self.asks.put(("done", soln.x))
-        except _Stop:
-            return
-        except Exception as exc:  # pragma: no cover - surfaced to the caller of ask()
-            self.asks.put(("error", exc))
-
-    def stop(self) -> None:
-        """End the thread (idempotent). If feedback is still queued, wait until the thread
-        has taken it and asks again (it never blocks anywhere else), then hand it the stop."""
-        while self.thread.is_alive():
-            try:
-                self.tells.put(_STOP, timeout=0.05)
-                return
-            except queue.Full:
-                continue
 
 
 @dataclass(frozen=True)
@@ -117,7 +61,7 @@ class DFOLSConfig:
             raise ValueError(f"maxfun must be at least 1, got {self.maxfun}")
 
 
-class DFOLS(SequentialReplayLearner):
+class DFOLS(ThreadedSolverLearner):
     """DFO-LS as an ask/tell learner on the residual vector r − r_T (module docstring).
 
     Example:
@@ -144,8 +88,6 @@ class DFOLS(SequentialReplayLearner):
         frame = random_frame(self.theta0.size, self.rng)
         self._start = [self.theta0] + [self.theta0 + self.config.rhobeg * q for q in frame.T]
         self._rhobeg = self.config.rhobeg
-        self._worker: _Worker | None = None
-        self._finalizer: Any = None
         self._pending: Array | None = None
         self._asked_since_start = 0
 
@@ -158,17 +100,15 @@ class DFOLS(SequentialReplayLearner):
             self._pending = self._start[n].copy()
             return self._pending.copy()
         while True:
-            if self._worker is None:
-                self._launch()
-            assert self._worker is not None
-            kind, value = self._worker.asks.get()
+            solver = self._solver or self._launch()
+            kind, value = solver.next()
             if kind == "ask":
                 self._asked_since_start += 1
                 self._pending = value
                 return value.copy()
             if kind == "error":
                 raise value
-            self._worker = None  # 3. solve returned: restart, or repeat the best
+            self._solver = None  # 3. solve returned: restart, or repeat the best
             if self._asked_since_start == 0:
                 self._count("repeats")
                 best = self.best
@@ -178,25 +118,30 @@ class DFOLS(SequentialReplayLearner):
             self._count("restarts")
             self._rhobeg /= 10
 
-    def _launch(self) -> None:
+    def _launch(self) -> SolverThread:
         """Start ``solve`` from the best trial with the whole history as its database."""
         assert self.target is not None
         database = self._dfols.evaluations_database.EvaluationDatabase()
         best = int(np.argmin(self._distances))
         for i, (theta, fb) in enumerate(zip(self._thetas, self._feedback, strict=True)):
             database.append(theta.copy(), fb - self.target, make_starting_eval=i == best)
-        self._worker = _Worker(self._dfols, database, self._rhobeg, self.config.maxfun)
-        self._finalizer = weakref.finalize(self, self._worker.stop)
         self._asked_since_start = 0
+        return self._start_solver(self._solve(database))
 
-    def _observe(self, theta: Array, feedback: Array) -> None:
-        assert self.target is not None
-        self._pending = None
-        if self._worker is not None:
-            self._worker.tells.put(feedback - self.target)
+    def _solve(self, start: Any) -> Solve:
+        """``solve(f)``: DFO-LS from ``start`` (told nothing about the noise, no restarts)."""
+        dfols, rhobeg, maxfun = self._dfols, self._rhobeg, self.config.maxfun
 
-    def close(self) -> None:
-        """End the worker thread (it is also ended when the learner is garbage-collected)."""
-        if self._finalizer is not None:
-            self._finalizer()
-        self._worker = None
+        def solve(f: Any) -> Any:
+            return dfols.solve(
+                f,
+                start,
+                rhobeg=rhobeg,
+                rhoend=1e-10,
+                maxfun=maxfun,
+                objfun_has_noise=False,
+                user_params={"restarts.use_restarts": False},
+                do_logging=False,
+            ).x
+
+        return solve

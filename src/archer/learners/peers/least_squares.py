@@ -3,68 +3,32 @@
 What a user without this project would try first: scipy's trust-region reflective solver on the
 residual r(θ) − r_T, its Jacobian estimated by forward differences (``jac="2-point"``, step
 ≈ 1.5·10⁻⁸ relative, scipy's default). ``least_squares`` calls its function itself, so, as for
-DFO-LS (:mod:`archer.learners.peers.dfols`), it runs on a worker thread that hands each x to
+DFO-LS, it runs on a worker thread (:mod:`archer.learners.peers._thread`) that hands each x to
 ``ask`` and waits for ``tell``. When it returns (converged) it is started again from the best
 trial (``counters["restarts"]``). Deterministic: it draws no random numbers.
 """
 
 from __future__ import annotations
 
-import queue
-import threading
-import weakref
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike
-from archer.learners.peers._replay import SequentialReplayLearner
-
-_STOP = object()
+from archer.learners.peers._thread import ThreadedSolverLearner
 
 
-class _Stop(BaseException):
-    """Raised inside the residual to end a worker whose learner is gone."""
+def _least_squares(start: Array) -> Any:
+    """``solve(f)``: scipy's trust-region reflective least squares from ``start``."""
 
-
-class _Solve:
-    """One ``least_squares`` call on a daemon thread, talking through two one-slot queues."""
-
-    def __init__(self, start: Array) -> None:
-        self.asks: queue.Queue[tuple[str, Any]] = queue.Queue(maxsize=1)
-        self.tells: queue.Queue[Any] = queue.Queue(maxsize=1)
-        self.thread = threading.Thread(target=self._run, args=(start,), daemon=True)
-        self.thread.start()
-
-    def _residual(self, x: Array) -> Array:
-        self.asks.put(("ask", np.array(x, dtype=float)))
-        reply = self.tells.get()
-        if reply is _STOP:
-            raise _Stop
-        return np.asarray(reply, dtype=float)
-
-    def _run(self, start: Array) -> None:
+    def solve(f: Any) -> Any:
         # imported here: scipy.optimize adds a second to every start of `archer`
         from scipy.optimize import least_squares
 
-        try:
-            least_squares(self._residual, start, jac="2-point", method="trf")
-            self.asks.put(("done", None))
-        except _Stop:
-            return
-        except Exception as exc:  # pragma: no cover - surfaced to the caller of ask()
-            self.asks.put(("error", exc))
+        return least_squares(f, start, jac="2-point", method="trf")
 
-    def stop(self) -> None:
-        """End the thread (idempotent)."""
-        while self.thread.is_alive():
-            try:
-                self.tells.put(_STOP, timeout=0.05)
-                return
-            except queue.Full:
-                continue
+    return solve
 
 
 @dataclass(frozen=True)
@@ -72,7 +36,7 @@ class LeastSquaresConfig:
     """No hyper-parameters: scipy's defaults, as a user would call it."""
 
 
-class LeastSquares(SequentialReplayLearner):
+class LeastSquares(ThreadedSolverLearner):
     """``scipy.optimize.least_squares`` (2-point differences) as an ask/tell learner.
 
     Example:
@@ -94,8 +58,6 @@ class LeastSquares(SequentialReplayLearner):
         **options: Any,
     ) -> None:
         super().__init__(theta0, target, seed=seed, config=config, **options)
-        self._solve: _Solve | None = None
-        self._finalizer: Any = None
         self._pending: Array | None = None
 
     def _propose(self) -> Array:
@@ -105,28 +67,14 @@ class LeastSquares(SequentialReplayLearner):
             self._pending = self.theta0.copy()
             return self.theta0.copy()
         while True:
-            if self._solve is None:
-                best = self.best
-                assert best is not None
-                self._solve = _Solve(best.theta)
-                self._finalizer = weakref.finalize(self, self._solve.stop)
-            kind, value = self._solve.asks.get()
+            best = self.best
+            assert best is not None
+            solver = self._solver or self._start_solver(_least_squares(best.theta))
+            kind, value = solver.next()
             if kind == "ask":
                 self._pending = value
                 return value.copy()
             if kind == "error":  # pragma: no cover
                 raise value
-            self._solve = None
+            self._solver = None
             self._count("restarts")
-
-    def _observe(self, theta: Array, feedback: Array) -> None:
-        assert self.target is not None
-        self._pending = None
-        if self._solve is not None:
-            self._solve.tells.put(feedback - self.target)
-
-    def close(self) -> None:
-        """End the worker thread (it is also ended when the learner is garbage-collected)."""
-        if self._finalizer is not None:
-            self._finalizer()
-        self._solve = None
