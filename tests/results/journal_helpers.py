@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 import time
 from pathlib import Path
@@ -10,12 +11,24 @@ from archer import ArcheryTask, Session
 
 
 def dump(path: Path) -> list[tuple[object, ...]]:
-    """Everything a journal stores except the wall-clock times."""
+    """Everything a journal stores except the wall-clock times and the digest: the config,
+    then one (trial, θ bytes, None, feedback bytes) per recorded trial, then the pending
+    (trial, θ bytes, state, None)."""
     conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     try:
-        rows = conn.execute("SELECT trial, theta, state, feedback FROM trials ORDER BY trial")
-        out = [("config", *conn.execute("SELECT config FROM session").fetchone())]
-        return out + list(rows)
+        out: list[tuple[object, ...]] = [
+            ("config", *conn.execute("SELECT config FROM session").fetchone())
+        ]
+        d = len(json.loads(out[0][1])["theta0"])  # type: ignore[arg-type]
+        for first, count, thetas, feedback in conn.execute(
+            "SELECT first, count, thetas, feedback FROM blocks ORDER BY block"
+        ):
+            m = len(feedback) // 8 // count
+            for i in range(count):
+                theta = thetas[8 * d * i : 8 * d * (i + 1)]
+                out.append((first + i, theta, None, feedback[8 * m * i : 8 * m * (i + 1)]))
+        out += [(*row, None) for row in conn.execute("SELECT trial, theta, state FROM pending")]
+        return out
     finally:
         conn.close()
 

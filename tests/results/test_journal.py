@@ -268,7 +268,7 @@ def test_bad_session_arguments_are_refused_and_leave_no_file(tmp_path):
 def test_a_newer_or_unknown_format_is_refused(tmp_path):
     path = tmp_path / "s.archer.db"
     run(path, 1).close()
-    for version, why in ((3, "newer archer"), (0, "unknown format")):
+    for version, why in ((4, "newer archer"), (0, "unknown format")):
         conn = sqlite3.connect(path)
         with conn:
             conn.execute("UPDATE archer_format SET version = ?", (version,))
@@ -290,7 +290,8 @@ def test_a_tampered_journal_is_refused_as_inconsistent(tmp_path):
     run(path, 3).close()
     conn = sqlite3.connect(path)
     with conn:
-        conn.execute("UPDATE trials SET feedback = '[0.5, 0.5]' WHERE trial = 2")
+        other = np.array([[0.5, 0.5], [0.25, 0.25], [0.125, 0.125]]).tobytes()
+        conn.execute("UPDATE blocks SET feedback = ?", (other,))  # the same size, changed
     conn.close()
     with pytest.raises(JournalError, match="inconsistent"):
         Session.open(path)

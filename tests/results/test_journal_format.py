@@ -1,4 +1,4 @@
-"""The journal of format 2: every offered learner, linear size, one clear line for bad input."""
+"""The journal of format 3: every offered learner, linear size, one clear line for bad input."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from journal_helpers import dump, shoot
 
 from archer import Session
 from archer.learners.registry import learner_entry, learner_names, make_learner
-from archer.results.journal import JournalError, upgrade_journal
+from archer.results.journal import BLOCK, JournalError, upgrade_journal
 
 OFFERED = [n for n in learner_names() if learner_entry(n).available]
 
@@ -63,19 +63,28 @@ def test_the_session_commands_work_with_the_peers(tmp_path, cli, name):
 
 
 def test_each_trial_is_stored_once_and_one_state_in_all(tmp_path):
-    """Linear size: recorded rows hold θ and feedback only; the one state does not grow."""
+    """Linear size: the blocks hold each trial's θ and feedback once; the one state does not
+    grow; a full block is never rewritten."""
     path = tmp_path / "s.archer.db"
     sizes = {}
     with Session.create(path, seed=2) as s:
-        for n in range(1, 41):
+        for n in range(1, 301):
             s.record(shoot(s.next_theta()))
-            if n in (10, 40):
+            if n in (10, 300):
                 with sqlite3.connect(path) as conn:
-                    states = conn.execute("SELECT state FROM trials WHERE state IS NOT NULL")
-                    (state,) = states.fetchall()
+                    (state,) = conn.execute("SELECT state FROM pending").fetchall()
+                    blocks = conn.execute(
+                        "SELECT first, count, length(thetas), length(feedback) FROM blocks "
+                        "ORDER BY block"
+                    ).fetchall()
+                conn.close()
                 sizes[n] = len(state[0])
                 assert "thetas" not in json.loads(state[0])
-    assert abs(sizes[40] - sizes[10]) < 40  # counters may gain a key or a digit
+                assert sum(b[1] for b in blocks) == n
+                assert all(b[2:] == (24 * b[1], 16 * b[1]) for b in blocks)
+                assert [b[0] for b in blocks] == [1 + BLOCK * k for k in range(len(blocks))]
+    assert blocks[0][1] == BLOCK and blocks[1][1] == 300 - BLOCK
+    assert abs(sizes[300] - sizes[10]) < 40  # counters may gain a key or a digit
 
 
 def test_a_journal_of_format_1_is_refused_with_one_line_then_upgraded(tmp_path, cli):
@@ -94,8 +103,68 @@ def test_a_journal_of_format_1_is_refused_with_one_line_then_upgraded(tmp_path, 
         for _ in range(5):
             s.record(shoot(s.next_theta()))
     assert dump(path) == dump(straight)
+    with pytest.raises(JournalError, match="not a session journal of format 1 or 2"):
+        upgrade_journal(path)  # it is up to date
+    again = tmp_path / "again.archer.db"
+    _format_1(again, trials=2)
+    (tmp_path / "again.archer.db.format1").write_bytes(b"")
     with pytest.raises(FileExistsError, match="already exists"):
-        upgrade_journal(path)
+        upgrade_journal(again)
+
+
+def test_a_journal_of_format_2_is_refused_then_upgraded_to_the_same_session(tmp_path, cli):
+    path = tmp_path / "two.archer.db"
+    _format_2(path, trials=7)
+    before = path.read_bytes()
+    code, _, err = cli("session", "record", str(path), "--hit", "0", "0")
+    assert code == 1 and "format 2" in err and "archer session upgrade" in err
+    assert path.read_bytes() == before
+    assert cli("session", "upgrade", str(path))[0] == 0
+    assert (tmp_path / "two.archer.db.format2").read_bytes() == before
+    straight = tmp_path / "new.archer.db"
+    with Session.create(straight, seed=3) as s:
+        for _ in range(7):
+            s.record(shoot(s.next_theta()))
+    assert dump(path) == dump(straight)
+    with Session.open(path) as s:
+        assert [t.trial for t in s.trials] == list(range(1, 8)) and s.trials[0].recorded_at == "r1"
+
+
+def _format_2(path, trials):
+    """A journal as the second format wrote it: a row of JSON text per trial."""
+    learner = make_learner("archer", [4.0, 0.3, 2.2], seed=3)
+    config = {
+        "learner": "archer",
+        "learner_class": "archer.learners.archer:ARCHER",
+        "theta0": [4.0, 0.3, 2.2],
+        "target": None,
+        "seed": 3,
+        "options": learner.state_dict()["config"],
+    }
+    conn = sqlite3.connect(path)
+    with conn:
+        conn.executescript(
+            "CREATE TABLE archer_format (name TEXT NOT NULL, version INTEGER NOT NULL);"
+            "CREATE TABLE session (id INTEGER PRIMARY KEY, config TEXT, created_at TEXT);"
+            "CREATE TABLE trials (trial INTEGER PRIMARY KEY, theta TEXT NOT NULL, state TEXT, "
+            "digest TEXT, proposed_at TEXT NOT NULL, feedback TEXT, recorded_at TEXT);"
+        )
+        conn.execute("INSERT INTO archer_format VALUES ('archer-session', 2)")
+        conn.execute("INSERT INTO session VALUES (1, ?, 't')", (json.dumps(config),))
+        for n in range(1, trials + 1):
+            theta = learner.ask()
+            fb = shoot(theta)
+            conn.execute(
+                "INSERT INTO trials VALUES (?, ?, NULL, NULL, ?, ?, ?)",
+                (n, json.dumps(theta.tolist()), f"p{n}", json.dumps(fb), f"r{n}"),
+            )
+            learner.tell(theta, fb)
+        state = json.dumps(learner.state_dict(history=False))
+        conn.execute(
+            "INSERT INTO trials VALUES (?, ?, ?, 'digest', 'p', NULL, NULL)",
+            (trials + 1, json.dumps(learner.ask().tolist()), state),
+        )
+    conn.close()
 
 
 def _format_1(path, trials):
@@ -165,12 +234,21 @@ def test_a_trial_number_that_does_not_exist_is_named(tmp_path, cli, trial, messa
 @pytest.mark.parametrize(
     "sql, message",
     [
+        ("UPDATE blocks SET thetas = x'0102'", "the thetas of block 0 (trials from 1) does not"),
+        ("UPDATE blocks SET count = 2", "the thetas of block 0 (trials from 1) does not hold 2"),
+        ("UPDATE blocks SET feedback = 'text'", "the feedback of block 0 (trials from 1) does"),
+        ("UPDATE blocks SET feedback = CAST(x'fffe' AS TEXT)", "column 'feedback'"),
+        ("UPDATE blocks SET first = 2", "block 0 (trials from 2) does not follow"),
+        ("UPDATE pending SET trial = 7", "3 trials are recorded but the pending trial is 7"),
+        ("UPDATE pending SET theta = x'00'", "the theta of trial 4 does not hold 1 rows"),
+        ("UPDATE blocks SET times = '[['", "the times of block 0 is not valid JSON"),
         (
-            "UPDATE trials SET theta = '[1.0, ' WHERE trial = 2",
-            "trials differ from their digest",
+            "UPDATE blocks SET feedback = CAST(substr(feedback, 1, 40) || x'000000000000f87f' AS "
+            "BLOB)",
+            "the feedback of block 0 (trials from 1) holds a non-finite value",
         ),
         ("UPDATE session SET config = '{bad'", "its session config is not valid JSON"),
-        ("UPDATE trials SET state = 'nope' WHERE feedback IS NULL", "the learner state of trial 4"),
+        ("UPDATE pending SET state = 'nope'", "the learner state of trial 4"),
     ],
 )
 def test_damaged_rows_are_named_with_the_file(tmp_path, cli, sql, message):

@@ -127,8 +127,8 @@ class ARCHER(Learner):
             return self.theta0 + cfg.warmup_std * self.rng.standard_normal(self.theta0.size)
         assert self.target is not None  # set by the first tell
         order = np.argsort(self._distances, kind="stable")[: cfg.n_best]
-        thetas = np.array(self._thetas)[order]
-        feedback = np.array(self._feedback)[order]
+        thetas = self._thetas.array[order]
+        feedback = self._feedback.array[order]
         theta_new = archer_step(thetas, feedback, self.target, cfg.ridge, cfg.rcond)
         if cfg.tie_break and self._repeats_a_trial(theta_new):
             self._count("tie_breaks")
@@ -145,7 +145,8 @@ class ARCHER(Learner):
         return super()._propose_batch(n)
 
     def _repeats_a_trial(self, theta: Array) -> bool:
-        gaps = np.linalg.norm(np.array(self._thetas + self._failures) - theta, axis=1)
+        tried = np.vstack([self._thetas.array, *self._failures])
+        gaps = np.linalg.norm(tried - theta, axis=1)
         return bool(np.min(gaps) <= self.config.tie_tolerance)
 
     @classmethod

@@ -9,7 +9,6 @@ reduces it with its ``reward`` callable.
 from __future__ import annotations
 
 import dataclasses
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple, TypeVar
@@ -18,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, as_rng, brief, finite_array, vector
+from archer.learners.batched import row_norms
 from archer.learners.options import make_config
 
 RewardFn = Callable[[Array, Array], float]
@@ -45,6 +45,53 @@ class History(NamedTuple):
 
     thetas: Array
     feedback: Array
+
+
+class TrialColumn:
+    """One column of the told trials (θ rows, feedback rows or distances) as one float array
+    that grows in place: ``append`` is amortised O(1), and the whole column is read without a
+    copy (``np.asarray(column)``), so that a learner rebuilt from a long history costs little.
+
+    Rows read from it are read-only views; an index of a column of scalars gives a ``float``.
+    """
+
+    __slots__ = ("_buf", "_n")
+
+    def __init__(self, values: ArrayLike = ()) -> None:
+        self._buf = np.array(values, dtype=float)
+        self._n = len(self._buf)
+
+    def append(self, value: ArrayLike) -> None:
+        row = np.asarray(value, dtype=float)
+        if self._n == 0 and self._buf.shape[1:] != row.shape:
+            self._buf = np.empty((8, *row.shape))
+        elif self._n == len(self._buf):
+            grown = np.empty((max(8, 2 * self._n), *self._buf.shape[1:]))
+            grown[: self._n] = self._buf[: self._n]
+            self._buf = grown
+        self._buf[self._n] = row
+        self._n += 1
+
+    @property
+    def array(self) -> Array:
+        """The column as a read-only array: ``(n, k)`` for rows, ``(n,)`` for scalars."""
+        view = self._buf[: self._n]
+        view.flags.writeable = False
+        return view
+
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> Array:
+        view = self.array
+        return view.astype(dtype) if dtype is not None else (view.copy() if copy else view)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __iter__(self) -> Any:
+        return iter(self.array)
+
+    def __getitem__(self, index: Any) -> Any:
+        item = self.array[index]
+        return float(item) if item.ndim == 0 else item
 
 
 class Learner(ABC):
@@ -85,9 +132,9 @@ class Learner(ABC):
         self.theta0 = vector(theta0, "theta0")
         self.target: Array | None = None if target is None else vector(target, "target")
         self.rng = as_rng(seed)
-        self._thetas: list[Array] = []
-        self._feedback: list[Array] = []
-        self._distances: list[float] = []
+        self._thetas = TrialColumn()
+        self._feedback = TrialColumn()
+        self._distances = TrialColumn()
         self._failures: list[Array] = []
         self.counters: dict[str, int] = {}
         self.n_prior = 0
@@ -121,8 +168,8 @@ class Learner(ABC):
             raise ValueError(
                 f"feedback {brief(fb)} is too large: its distance to the target overflows"
             )
-        self._thetas.append(theta_arr.copy())
-        self._feedback.append(fb.copy())
+        self._thetas.append(theta_arr)
+        self._feedback.append(fb)
         self._distances.append(distance)
         self._observe(theta_arr, fb)
 
@@ -157,7 +204,7 @@ class Learner(ABC):
         d, m = self.theta0.size, 0 if self.target is None else self.target.size
         if not self._thetas:
             return History(np.empty((0, d)), np.empty((0, m)))
-        return History(np.array(self._thetas), np.array(self._feedback))
+        return History(self._thetas.array.copy(), self._feedback.array.copy())
 
     @property
     def n_told(self) -> int:
@@ -181,7 +228,7 @@ class Learner(ABC):
         target = vector(new_target, "new_target", size=size)
         distances = [_distance(fb, target, "new_target") for fb in self._feedback]
         self.target = target.copy()
-        self._distances = distances
+        self._distances = TrialColumn(distances)
         self._count("retargets")
         self._retargeted()
 
@@ -229,9 +276,9 @@ class Learner(ABC):
             raise ValueError(
                 f"thetas has {old_thetas.shape[1]} columns but theta0 has {learner.theta0.size}"
             )
-        learner._thetas = [row.copy() for row in old_thetas]
-        learner._feedback = [row.copy() for row in old_feedback]
-        learner._distances = distances
+        learner._thetas = TrialColumn(old_thetas)
+        learner._feedback = TrialColumn(old_feedback)
+        learner._distances = TrialColumn(distances)
         learner.n_prior = len(distances)
         learner._retargeted()
         return learner
@@ -245,24 +292,28 @@ class Learner(ABC):
             )
 
     # ------------------------------------------------------------------ state
-    def state_dict(self) -> dict[str, Any]:
+    def state_dict(self, *, history: bool = True) -> dict[str, Any]:
         """Everything needed to continue exactly: config, θ₀, target, history, counters, RNG.
 
         Plain Python values only (lists, floats, ints, strings), so it can be stored as JSON.
+        With ``history=False`` the told trials (``thetas``, ``feedback``) are left out, for a
+        store that keeps them elsewhere and puts them back before :meth:`from_state`.
         """
-        return {
+        state = {
             "learner": self.name,
             "config": dataclasses.asdict(self.config),
             "theta0": self.theta0.tolist(),
             "target": None if self.target is None else self.target.tolist(),
-            "thetas": [t.tolist() for t in self._thetas],
-            "feedback": [f.tolist() for f in self._feedback],
             "failures": [t.tolist() for t in self._failures],
             "counters": dict(self.counters),
             "n_prior": self.n_prior,
             "rng": self.rng.bit_generator.state,
             "extra": self._extra_state(),
         }
+        if history:
+            state["thetas"] = self._thetas.array.tolist()
+            state["feedback"] = self._feedback.array.tolist()
+        return state
 
     @classmethod
     def from_state(cls: type[L], state: dict[str, Any], **kwargs: Any) -> L:
@@ -278,7 +329,7 @@ class Learner(ABC):
         bit_generator = getattr(np.random, rng_state["bit_generator"])()
         bit_generator.state = rng_state
         learner.rng = np.random.Generator(bit_generator)
-        if state["thetas"]:  # one array each, then rows: a long history loads in one go
+        if len(state["thetas"]):  # one array each, then rows: a long history loads in one go
             thetas = np.array(state["thetas"], dtype=float)
             feedback = np.array(state["feedback"], dtype=float)
             if thetas.shape[0] != feedback.shape[0]:
@@ -286,11 +337,9 @@ class Learner(ABC):
                     f"state has {thetas.shape[0]} thetas but {feedback.shape[0]} feedback rows"
                 )
             goal = learner.target if learner.target is not None else np.zeros(feedback.shape[1])
-            misses = feedback - goal
-            learner._thetas = list(thetas)
-            learner._feedback = list(feedback)
-            # √(e·e) per row is what np.linalg.norm computes for a vector, bit for bit
-            learner._distances = [math.sqrt(float(e @ e)) for e in misses]
+            learner._thetas = TrialColumn(thetas)
+            learner._feedback = TrialColumn(feedback)
+            learner._distances = TrialColumn(row_norms(feedback - goal))
         learner._failures = [np.array(t, dtype=float) for t in state.get("failures", [])]
         learner.counters = dict(state["counters"])
         learner.n_prior = int(state.get("n_prior", 0))

@@ -25,9 +25,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    phase). Its only floor is the noise radius Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`), to which
    it is raised once noise is seen: without noise there is none, and the distance keeps
    falling to rounding.
-5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step,
-   over the many step lengths of a session: noise is the part that does not shrink with the
-   step. No flag: where the misses shrink, σ̂² = 0.
+5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step
+   (the most recent 500 steps), over the many step lengths of a session: noise is the part
+   that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`).
@@ -60,6 +60,8 @@ from archer.learners.forgetting import stale_trials
 _RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
 _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
 _BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts as blind [ours]
+_STEP_MEMORY = 500  # the most recent step predictions the noise is read from [ours]: a state
+# that stays small in a session of thousands of trials, and a noise that may change over one
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
@@ -267,7 +269,7 @@ def least_explored(
     reach = 2.0 * radius if reach is None else reach
     local = x[np.linalg.norm(x, axis=1) <= reach * (1 + _TIE)]
     padded = np.vstack([local, np.zeros((max(d - local.shape[0], 0), d))])
-    _, s, vt = np.linalg.svd(padded)
+    _, s, vt = np.linalg.svd(padded, full_matrices=False)
     if s[k - 1] >= 0.5 * radius * (1 - _TIE):
         return None
     direction: Array = vt[k - 1]
@@ -326,7 +328,7 @@ class RobustARCHER(Learner):
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
         self.sigma2 = 0.0  # σ̂², the estimated E‖noise‖² of one feedback
-        self._errors: list[tuple[float, float]] = []  # (‖e‖², ‖δ‖) of every predicted step
+        self._errors: list[tuple[float, float]] = []  # (‖e‖², ‖δ‖) of the predicted steps
         self._frame: Array | None = None
         self._probes: Array | None = None
         self._pending: dict[str, Any] | None = None  # what the last ask proposed, and why
@@ -562,7 +564,10 @@ class RobustARCHER(Learner):
         if stepped:
             assert pending is not None
             miss = feedback - np.array(pending["prediction"])
-            self._errors.append((float(miss @ miss), pending["step"]))
+            self._errors = [
+                *self._errors[1 - _STEP_MEMORY :],
+                (float(miss @ miss), pending["step"]),
+            ]
             errors, steps = np.array(self._errors).T
             self.sigma2 = noise_level(errors, steps)
         changed = self._notice_change()
@@ -677,7 +682,8 @@ class RobustARCHER(Learner):
         self.rho = float(extra.get("rho", self.radius))
         self.centre = int(extra["centre"])
         self.sigma2 = float(extra["sigma2"])
-        self._errors = [(float(e), float(g)) for e, g in extra.get("errors", [])]
+        errors = extra.get("errors", [])[-_STEP_MEMORY:]
+        self._errors = [(float(e), float(g)) for e, g in errors]
         self._frame = None if extra["frame"] is None else np.array(extra["frame"], dtype=float)
         if self._frame is not None and self.target is not None:
             self._probes = simplex_probes(self._frame, self._warmup_size())

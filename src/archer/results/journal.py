@@ -3,18 +3,23 @@
 A real trial costs minutes, so every trial is committed to the journal before anything else
 happens. The journal (Python's ``sqlite3``, WAL mode, ``synchronous=FULL``) holds:
 
-* ``archer_format``: the name ``archer-session`` and the format version (2); a journal of
-  another name or version is refused, never misread (format 1 journals can be upgraded with
-  :func:`upgrade_journal`, ``archer session upgrade NAME``);
+* ``archer_format``: the name ``archer-session`` and the format version (3); a journal of
+  another name or version is refused, never misread (journals of formats 1 and 2 are converted
+  by :func:`upgrade_journal`, ``archer session upgrade NAME``);
 * ``session``: how the learner was built (name, θ₀, target, seed, hyper-parameters);
-* ``trials``: one row per trial, each stored once: the θ shown and, once recorded, the feedback.
-  The last row is the *pending* trial, the θ to execute next; it alone also carries the
-  learner's state (``Learner.state_dict()``, RNG included, without the history, which the rows
-  hold) as it was just before it proposed that θ, and a SHA-256 digest of the recorded trials.
+* ``blocks``: the recorded trials, each stored once, in blocks of up to :data:`BLOCK`
+  consecutive trials: the number of the block's first trial, its θ and its feedback as
+  little-endian float64 rows (exact, bit for bit), and the times each trial was proposed and
+  recorded (JSON);
+* ``pending``: the trial to execute next: its number and θ, the learner's state as it was just
+  before it proposed that θ (``Learner.state_dict(history=False)``, RNG included), and a
+  SHA-256 digest of the recorded trials.
 
-The journal's size is linear in the trials. To continue, the learner is rebuilt from the
-pending state and the recorded rows, asked again, and must propose the stored θ bit for bit
-(a learner whose state is restored by replay, like CMA-ES or DFO-LS, replays its history).
+The journal's size is linear in the trials, and a ``record`` reads a few blocks rather than a
+row per trial and rewrites only the last block, so its time hardly grows with the session. To
+continue, the learner is rebuilt from the pending state and the recorded trials, asked again,
+and must propose the stored θ bit for bit (a learner whose state is restored by replay, like
+CMA-ES or DFO-LS, replays its history, which does grow with the session).
 :meth:`Session.record` stores the feedback, the learner's next θ and its state in one
 transaction. Killing the process at any moment leaves either the old or the new journal, and a
 resumed session continues exactly: its next θ is bit-identical to the one an uninterrupted
@@ -42,6 +47,7 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, brief, positive, short, vector
 from archer.learners.base import Best, Learner
+from archer.learners.batched import row_norms
 from archer.learners.options import make_config
 from archer.learners.registry import learner_class, learner_entry, make_learner
 from archer.results.export import refuse_same_file, write_trials_csv
@@ -49,8 +55,10 @@ from archer.results.store import TrialRow
 from archer.tasks.geometry import DEFAULT_THETA0
 
 FORMAT_NAME = "archer-session"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 SUFFIX = ".archer.db"
+BLOCK = 256
+"""The most trials one row of ``blocks`` holds."""
 
 _SCHEMA = """
 CREATE TABLE archer_format (name TEXT NOT NULL, version INTEGER NOT NULL);
@@ -59,18 +67,24 @@ CREATE TABLE session (
     config TEXT NOT NULL,
     created_at TEXT NOT NULL
 );
-CREATE TABLE trials (
-    trial INTEGER PRIMARY KEY,
-    theta TEXT NOT NULL,
-    state TEXT,
-    digest TEXT,
-    proposed_at TEXT NOT NULL,
-    feedback TEXT,
-    recorded_at TEXT
+CREATE TABLE blocks (
+    block INTEGER PRIMARY KEY,
+    first INTEGER NOT NULL,
+    count INTEGER NOT NULL,
+    thetas BLOB NOT NULL,
+    feedback BLOB NOT NULL,
+    times TEXT NOT NULL
+);
+CREATE TABLE pending (
+    id INTEGER PRIMARY KEY CHECK (id = 1),
+    trial INTEGER NOT NULL,
+    theta BLOB NOT NULL,
+    state TEXT NOT NULL,
+    digest TEXT NOT NULL,
+    proposed_at TEXT NOT NULL
 );
 """
-HISTORY = ("thetas", "feedback")
-"""The keys of a learner state that the trial rows hold instead."""
+_F8 = np.dtype("<f8")
 
 
 class JournalError(OSError):
@@ -155,12 +169,16 @@ class Session:
             seed = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
             raise TypeError(f"seed must be a non-negative int or None, got {seed!r}")
-        old = [] if prior is None else _prior_trials(prior, theta0, target)
-        if old:
+        old = _Trials.empty(0) if prior is None else _prior_trials(prior, theta0, target)
+        if old.n:
             kind, fixed = (learner, {}) if isinstance(learner, type) else _registered(learner)
-            thetas, feedback = np.array([t.theta for t in old]), np.array([t.feedback for t in old])
             built = kind.from_history(
-                thetas, feedback, target, theta0=theta0, seed=int(seed), **{**fixed, **options}
+                old.thetas,
+                old.feedback,
+                target,
+                theta0=theta0,
+                seed=int(seed),
+                **{**fixed, **options},
             )
         elif isinstance(learner, type) and issubclass(learner, Learner):
             built = learner(
@@ -170,7 +188,7 @@ class Session:
             start = DEFAULT_THETA0 if theta0 is None else theta0
             built = make_learner(learner, start, target, seed=int(seed), **options)
         try:
-            state = built.state_dict()
+            state = built.state_dict(history=False)
             config = {
                 "learner": built.name,
                 "learner_class": f"{type(built).__module__}:{type(built).__qualname__}",
@@ -180,15 +198,11 @@ class Session:
                 "options": state["config"],
             }
             if prior is not None:
-                config["prior"] = {"journal": str(prior.path), "trials": len(old)}
+                config["prior"] = {"journal": str(prior.path), "trials": old.n}
             theta = built.ask()
         finally:
             _close(built)
-        rows = [
-            (_dumps(t.theta.tolist()), _dumps(t.feedback.tolist()), t.recorded_at, t.recorded_at)
-            for t in old
-        ]
-        _new_journal(path, config, rows, _dumps(theta.tolist()), _without_history(state), timeout)
+        _new_journal(path, config, old, theta, state, timeout)
         return cls.open(path, timeout=timeout)
 
     @classmethod
@@ -201,7 +215,7 @@ class Session:
         try:
             _check_format(conn, path)
             session = cls(path, conn)
-            session._check_consistency()
+            session._check_digest(session._pending(), session._history())
         except BaseException:
             conn.close()
             raise
@@ -254,27 +268,20 @@ class Session:
                     f"trial {expected} is already recorded (hit {hit}); the pending trial is "
                     f"{number}: nothing written"
                 )
-            rows = self._rows()
-            learner = self._rebuild(pending, rows)
+            history = self._history()
+            learner = self._rebuild(pending, history)
             try:
                 with np.errstate(over="ignore", invalid="ignore"):  # the learner says why
                     learner.tell(pending.theta, feedback)
-                fb_text = _dumps(vector(feedback, "feedback").tolist())
-                state = _without_history(learner.state_dict())
+                fb = vector(feedback, "feedback")
+                state = learner.state_dict(history=False)
                 nxt = learner.ask()
             finally:
                 _close(learner)
-            history = [(r[1], r[2]) for r in rows] + [(pending.theta_text, fb_text)]
-            self._conn.execute(
-                "UPDATE trials SET feedback = ?, recorded_at = ?, state = NULL, digest = NULL "
-                "WHERE trial = ?",
-                (fb_text, _now(), number),
-            )
-            self._conn.execute(
-                "INSERT INTO trials (trial, theta, state, digest, proposed_at) "
-                "VALUES (?, ?, ?, ?, ?)",
-                (number + 1, _dumps(nxt.tolist()), _dumps(state), _digest(history), _now()),
-            )
+            now = _now()
+            grown = history.appended(pending.theta, fb)
+            self._append(history, grown, [pending.proposed_at, now])
+            self._set_pending(number + 1, nxt, state, grown.digest(), now)
         self._expected = number + 1
         return nxt
 
@@ -292,11 +299,12 @@ class Session:
         """
         with self._write():
             pending = self._pending()
-            learner = self._rebuild(pending, self._rows())
+            history = self._history()
+            learner = self._rebuild(pending, history)
             try:
                 learner.retarget(new_target)
                 assert learner.target is not None
-                state = _without_history(learner.state_dict())
+                state = learner.state_dict(history=False)
                 nxt = learner.ask()
             finally:
                 _close(learner)
@@ -308,10 +316,7 @@ class Session:
                 ],
             }
             self._conn.execute("UPDATE session SET config = ? WHERE id = 1", (_dumps(config),))
-            self._conn.execute(
-                "UPDATE trials SET theta = ?, state = ?, proposed_at = ? WHERE trial = ?",
-                (_dumps(nxt.tolist()), _dumps(state), _now(), pending.number),
-            )
+            self._set_pending(pending.number, nxt, state, history.digest(), _now())
         self.config = config
         self._expected = pending.number
         return nxt
@@ -320,12 +325,6 @@ class Session:
     def n_prior(self) -> int:
         """How many of the first trials came from an older session (``create(prior=...)``)."""
         return int(self.config.get("prior", {}).get("trials", 0))
-
-    def _retarget_before(self, learner: Learner, number: int) -> None:
-        """Replay the retargets the journal holds for the trial ``number``."""
-        for at, target in self.config.get("retargets", []):
-            if at == number:
-                learner.retarget(target)
 
     def undo(self, *, trial: int | None = None) -> Trial:
         """Remove the last recorded trial; its θ becomes the pending θ again.
@@ -351,25 +350,17 @@ class Session:
             expected = pending - 1 if trial is None else trial
             _check_number(expected, pending, self.path)
             _check_expected("undo", expected, pending - 1, pending)
-            rows = self._rows()
+            history = self._history()
             removed = self._recorded()[-1]
-            learner = _fresh(self.config, rows)
+            kept = history.without_last()
+            learner = _replayed(self.config, kept, self.path)
             try:
-                for number, theta_text, fb_text, _ in rows[self.n_prior : -1]:
-                    self._retarget_before(learner, number)
-                    theta = self._theta(learner, theta_text, number)
-                    learner.tell(theta, self._load(fb_text, f"the feedback of trial {number}"))
-                self._retarget_before(learner, pending - 1)
-                state = _without_history(learner.state_dict())
-                self._theta(learner, rows[-1][1], pending - 1)
+                state = learner.state_dict(history=False)
+                _ask_stored(learner, removed.theta, pending - 1, self.path)
             finally:
                 _close(learner)
-            self._conn.execute("DELETE FROM trials WHERE trial = ?", (pending,))
-            self._conn.execute(
-                "UPDATE trials SET feedback = NULL, recorded_at = NULL, state = ?, digest = ? "
-                "WHERE trial = ?",
-                (_dumps(state), _digest([(r[1], r[2]) for r in rows[:-1]]), pending - 1),
-            )
+            proposed_at, _ = self._drop_last(history)
+            self._set_pending(pending - 1, removed.theta, state, kept.digest(), proposed_at)
         self._expected = pending - 1
         return removed
 
@@ -382,7 +373,7 @@ class Session:
     def learner(self) -> Learner:
         """A learner rebuilt from the journal, having proposed the pending θ (its next ``ask``
         follows it)."""
-        return self._rebuild(self._pending(), self._rows())
+        return self._rebuild(self._pending(), self._history())
 
     @property
     def trials(self) -> list[Trial]:
@@ -429,28 +420,21 @@ class Session:
         return path
 
     # ------------------------------------------------------------------ internals
-    def _rebuild(self, pending: _Pending, rows: list[tuple[int, str, str, str]]) -> Learner:
-        """The learner from the pending state and the recorded rows, having asked the pending
+    def _rebuild(self, pending: _Pending, history: _Trials) -> Learner:
+        """The learner from the pending state and the recorded trials, having asked the pending
         θ again (it must be the stored one, bit for bit)."""
-        state = {
-            **pending.state,
-            "thetas": self._column(rows, 1, "theta"),
-            "feedback": self._column(rows, 2, "feedback"),
-        }
+        state = {**pending.state, "thetas": history.thetas, "feedback": history.feedback}
         cls = learner_class(state["learner"], self.config.get("learner_class"))
         try:
             learner = cls.from_state(state)
         except (KeyError, TypeError, ValueError) as exc:
             raise JournalError(f"{self.path} is inconsistent: its learner state ({exc})") from exc
         try:
-            self._theta(learner, pending.theta_text, pending.number)
+            _ask_stored(learner, pending.theta, pending.number, self.path)
         except BaseException:
             _close(learner)
             raise
         return learner
-
-    def _theta(self, learner: Learner, theta_text: str, number: int) -> Array:
-        return _ask_stored(learner, theta_text, number, self.path)
 
     def _load(self, text: Any, what: str) -> Any:
         return _load(text, what, self.path)
@@ -462,50 +446,142 @@ class Session:
             raise _journal_error(exc, self.path) from exc
 
     def _pending(self) -> _Pending:
-        row = self._one(
-            "SELECT trial, theta, state, digest, feedback FROM trials ORDER BY trial DESC"
-        )
-        if row is None or row[4] is not None or row[2] is None:
+        row = self._one("SELECT trial, theta, state, digest, proposed_at FROM pending")
+        if row is None:
             raise JournalError(f"{self.path} has no pending trial: the journal is damaged")
-        number = int(row[0])
-        theta = np.array(self._load(row[1], f"the theta of trial {number}"), dtype=float)
+        number = row[0]
+        if isinstance(number, bool) or not isinstance(number, int) or number < 1:
+            raise JournalError(f"{self.path} is damaged: the pending trial is {number!r}")
+        what, d = f"the theta of trial {number}", len(self.config["theta0"])
+        theta = _floats(row[1], 1, _width(row[1], what, self.path, d, 1))
+        if not np.isfinite(theta).all():
+            raise JournalError(f"{self.path} is damaged: {what} holds a non-finite value")
         state = self._load(row[2], f"the learner state of trial {number}")
         if not isinstance(state, dict):
             raise JournalError(f"{self.path} is damaged: the learner state is not a table")
-        return _Pending(number, theta, row[1], state, row[3])
+        return _Pending(number, theta[0], state, str(row[3]), str(row[4]))
 
-    def _rows(self) -> list[tuple[int, str, str, str]]:
-        """The recorded rows as stored: (trial, θ text, feedback text, recorded_at)."""
+    def _history(self) -> _Trials:
+        """The recorded trials, joined from their blocks (a damaged block is named)."""
         try:
-            return self._conn.execute(
-                "SELECT trial, theta, feedback, recorded_at FROM trials "
-                "WHERE feedback IS NOT NULL ORDER BY trial"
+            rows = self._conn.execute(
+                "SELECT block, first, count, thetas, feedback FROM blocks ORDER BY block"
             ).fetchall()
         except sqlite3.Error as exc:
             raise _journal_error(exc, self.path) from exc
-
-    def _column(self, rows: list[tuple[int, str, str, str]], index: int, what: str) -> list[Any]:
-        """One JSON column of the rows, parsed in one go (a damaged row is then named)."""
-        try:
-            values: list[Any] = json.loads("[" + ",".join(str(r[index]) for r in rows) + "]")
-        except (TypeError, ValueError):
-            values = [self._load(r[index], f"the {what} of trial {r[0]}") for r in rows]
-        if len(values) != len(rows):  # a text that holds two values, "1], [2"
-            raise JournalError(f"{self.path} is damaged: a {what} holds more than one value")
-        return values
+        d, m, n = len(self.config["theta0"]), None, 0
+        for block, first, count, theta_bytes, fb_bytes in rows:
+            what = f"block {block} (trials from {first!r})"
+            if first != n + 1 or type(count) is not int or not 1 <= count <= BLOCK:
+                raise JournalError(
+                    f"{self.path} is inconsistent: {what} does not follow trial {n} with "
+                    f"1..{BLOCK} trials (it says {count!r})"
+                )
+            _width(theta_bytes, f"the thetas of {what}", self.path, d, count)
+            m = _width(fb_bytes, f"the feedback of {what}", self.path, m, count)
+            n += count
+        pending = self._pending().number
+        if pending != n + 1:
+            raise JournalError(
+                f"{self.path} is inconsistent: {n} trials are recorded but the pending trial "
+                f"is {pending}"
+            )
+        trials = _Trials(
+            _floats(b"".join(r[3] for r in rows), n, d),
+            _floats(b"".join(r[4] for r in rows), n, m or 0),
+            _Block(*rows[-1][:3]) if rows else None,
+        )
+        for name, values in (("thetas", trials.thetas), ("feedback", trials.feedback)):
+            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+            if bad.size:
+                block = next(r for r in rows if r[1] + r[2] > bad[0] + 1)
+                raise JournalError(
+                    f"{self.path} is damaged: the {name} of block {block[0]} (trials from "
+                    f"{block[1]}) holds a non-finite value"
+                )
+        return trials
 
     def _recorded(self) -> list[Trial]:
+        history = self._history()
+        times = self._times()
         target = self._pending().state.get("target") or self.config.get("target")
-        rows = self._rows()
-        out = []
-        for row, theta, feedback in zip(
-            rows, self._column(rows, 1, "theta"), self._column(rows, 2, "feedback"), strict=True
-        ):
-            fb = np.array(feedback, dtype=float)
-            goal = np.zeros_like(fb) if target is None else np.asarray(target, dtype=float)
-            distance = float(np.linalg.norm(fb - goal))
-            out.append(Trial(int(row[0]), np.array(theta, dtype=float), fb, distance, row[3]))
+        goal = np.zeros(history.feedback.shape[1]) if target is None else np.asarray(target)
+        distances = row_norms(history.feedback - goal).tolist() if history.n else []
+        return [
+            Trial(i + 1, history.thetas[i].copy(), history.feedback[i].copy(), dist, times[i][1])
+            for i, dist in enumerate(distances)
+        ]
+
+    def _times(self) -> list[list[str]]:
+        """(proposed_at, recorded_at) of each recorded trial."""
+        try:
+            rows = self._conn.execute("SELECT block, times FROM blocks ORDER BY block").fetchall()
+        except sqlite3.Error as exc:
+            raise _journal_error(exc, self.path) from exc
+        out: list[list[str]] = []
+        for block, text in rows:
+            out += self._load(text, f"the times of block {block}")
         return out
+
+    def _append(self, history: _Trials, grown: _Trials, times: list[str]) -> None:
+        """Store the trial ``grown`` adds to ``history``: in the last block, or in a new one
+        when that is full."""
+        last = history.last
+        if last is None or last.size == BLOCK:
+            block = 0 if last is None else last.block + 1
+            self._conn.execute(
+                "INSERT INTO blocks VALUES (?, ?, 1, ?, ?, ?)",
+                (
+                    block,
+                    grown.n,
+                    _blob(grown.thetas[-1]),
+                    _blob(grown.feedback[-1]),
+                    _dumps([times]),
+                ),
+            )
+        else:
+            self._update_last(grown, last, [*self._last_times(last), times])
+
+    def _drop_last(self, history: _Trials) -> list[str]:
+        """Remove the last recorded trial from its block; return its (proposed, recorded) times."""
+        last = history.last
+        assert last is not None
+        times = self._last_times(last)
+        if last.size == 1:
+            self._conn.execute("DELETE FROM blocks WHERE block = ?", (last.block,))
+        else:
+            self._update_last(history.without_last(), last, times[:-1])
+        return times[-1]
+
+    def _update_last(self, history: _Trials, last: _Block, times: list[list[str]]) -> None:
+        """Rewrite block ``last`` as the trials of ``history`` from its first trial on."""
+        start = last.first - 1
+        self._conn.execute(
+            "UPDATE blocks SET count = ?, thetas = ?, feedback = ?, times = ? WHERE block = ?",
+            (
+                history.n - start,
+                _blob(history.thetas[start:]),
+                _blob(history.feedback[start:]),
+                _dumps(times),
+                last.block,
+            ),
+        )
+
+    def _last_times(self, last: _Block) -> list[list[str]]:
+        row = self._one("SELECT times FROM blocks WHERE block = ?", (last.block,))
+        times = self._load(row[0], f"the times of block {last.block}")
+        if not isinstance(times, list) or len(times) != last.size:
+            raise JournalError(f"{self.path} is damaged: the times of block {last.block}")
+        return times
+
+    def _set_pending(
+        self, number: int, theta: Array, state: dict[str, Any], digest: str, proposed_at: str
+    ) -> None:
+        self._conn.execute(
+            "UPDATE pending SET trial = ?, theta = ?, state = ?, digest = ?, proposed_at = ? "
+            "WHERE id = 1",
+            (number, _blob(theta), _dumps(state), digest, proposed_at),
+        )
 
     @contextmanager
     def _write(self) -> Iterator[None]:
@@ -524,45 +600,126 @@ class Session:
                 raise _journal_error(exc, self.path) from exc
             raise
 
-    def _check_consistency(self) -> None:
-        """Trials 1..n recorded in order, one pending trial n + 1 holding the one state, and
-        the pending digest is that of the recorded rows (a changed trial is refused)."""
-        shape = self._one(
-            "SELECT count(*), min(trial), max(trial), sum(feedback IS NULL), "
-            "sum(state IS NOT NULL), max(CASE WHEN feedback IS NULL AND state IS NOT NULL "
-            "THEN trial END) FROM trials"
-        )
-        count = shape[0]  # (n + 1, 1, n + 1, one pending, one state, the pending is the last)
-        if count < 1 or tuple(shape) != (count, 1, count, 1, 1, count):
-            raise JournalError(
-                f"{self.path} is inconsistent: its trials are not 1..n recorded and one pending"
-            )
-        history = [(r[1], r[2]) for r in self._rows()]
-        if self._pending().digest != _digest(history):
+    def _check_digest(self, pending: _Pending, history: _Trials) -> None:
+        """The pending digest must be that of the recorded trials (a changed trial is refused)."""
+        if pending.digest != history.digest():
             raise JournalError(
                 f"{self.path} is damaged or inconsistent: its recorded trials differ from their "
                 "digest (they were changed after they were recorded)"
             )
 
 
-def _fresh(config: dict[str, Any], rows: list[tuple[int, str, str, str]]) -> Learner:
-    """The learner as :meth:`Session.create` built it, before its first ``ask`` (from the prior
-    trials among ``rows``, if the session has any)."""
+class _Block(NamedTuple):
+    """Where the last block of recorded trials is: its key, first trial and trial count."""
+
+    block: int
+    first: int
+    size: int
+
+
+class _Trials(NamedTuple):
+    """The recorded trials as arrays (n, d) and (n, m), and the last block that holds them."""
+
+    thetas: Array
+    feedback: Array
+    last: _Block | None
+
+    @classmethod
+    def empty(cls, d: int) -> _Trials:
+        return cls(np.empty((0, d)), np.empty((0, 0)), None)
+
+    @property
+    def n(self) -> int:
+        return int(self.thetas.shape[0])
+
+    def appended(self, theta: Array, feedback: Array) -> _Trials:
+        """These trials and one more (the block bookkeeping stays that of the stored ones)."""
+        fb = feedback.reshape(1, -1)
+        rows = np.vstack([self.feedback, fb]) if self.n else fb  # (0, 0) before the first trial
+        return _Trials(np.vstack([self.thetas, theta]), rows, self.last)
+
+    def without_last(self) -> _Trials:
+        return _Trials(self.thetas[:-1], self.feedback[:-1], self.last)
+
+    def digest(self) -> str:
+        """SHA-256 of all recorded θ, then all feedback, as little-endian float64."""
+        h = hashlib.sha256(_blob(self.thetas))
+        h.update(_blob(self.feedback))
+        return h.hexdigest()
+
+
+class _Pending(NamedTuple):
+    """The pending trial: its number, θ, the learner state, the digest, when it was proposed."""
+
+    number: int
+    theta: Array
+    state: dict[str, Any]
+    digest: str
+    proposed_at: str
+
+
+def _blob(values: ArrayLike) -> bytes:
+    """Values as little-endian float64 bytes (exact)."""
+    return np.ascontiguousarray(values, dtype=_F8).tobytes()
+
+
+def _width(data: Any, what: str, path: Path, width: int | None, count: int) -> int:
+    """The number of float64 columns the bytes ``data`` hold as ``count`` rows (``width``
+    if given); anything else is a :class:`JournalError` naming ``what``."""
+    size = len(data) if isinstance(data, bytes) else -1
+    if width is None and size > 0 and size % (8 * count) == 0:
+        width = size // (8 * count)
+    if width is None or size != 8 * width * count:
+        raise JournalError(f"{path} is damaged: {what} does not hold {count} rows of numbers")
+    return width
+
+
+def _floats(data: bytes, count: int, width: int) -> Array:
+    """``count`` rows of ``width`` little-endian float64 values (the size is checked)."""
+    return np.frombuffer(data, dtype=_F8).astype(float).reshape(count, width)
+
+
+def _fresh(config: dict[str, Any], prior: _Trials) -> Learner:
+    """The learner as :meth:`Session.create` built it, before its first ``ask`` (from the
+    session's prior trials, if it has any)."""
     cls = learner_class(config["learner"], config.get("learner_class"))
     options: Any = make_config(cls.Config, config["options"])
-    n_prior = int(config.get("prior", {}).get("trials", 0))
-    if not n_prior:
+    if not prior.n:
         return cls(config["theta0"], config["target"], seed=config["seed"], config=options)
-    thetas = [json.loads(r[1]) for r in rows[:n_prior]]
-    feedback = [json.loads(r[2]) for r in rows[:n_prior]]
     return cls.from_history(
-        thetas,
-        feedback,
+        prior.thetas,
+        prior.feedback,
         config["target"],
         theta0=config["theta0"],
         seed=config["seed"],
         config=options,
     )
+
+
+def _replayed(config: dict[str, Any], trials: _Trials, path: Path) -> Learner:
+    """The learner of a session with the recorded ``trials``, rebuilt by replaying them (each
+    asked θ must be the stored one), its retargets included; it has not asked the next θ."""
+    n_prior = int(config.get("prior", {}).get("trials", 0))
+    prior = _Trials(trials.thetas[:n_prior], trials.feedback[:n_prior], None)
+    learner = _fresh(config, prior)
+    retargets = config.get("retargets", [])
+    try:
+        for i in range(n_prior, trials.n):
+            _retarget_before(learner, retargets, i + 1)
+            theta = _ask_stored(learner, trials.thetas[i], i + 1, path)
+            learner.tell(theta, trials.feedback[i])
+        _retarget_before(learner, retargets, trials.n + 1)
+    except BaseException:
+        _close(learner)
+        raise
+    return learner
+
+
+def _retarget_before(learner: Learner, retargets: list[Any], number: int) -> None:
+    """Replay the retargets a journal holds for the trial ``number``."""
+    for at, target in retargets:
+        if at == number:
+            learner.retarget(target)
 
 
 def _registered(name: str) -> tuple[type[Learner], dict[str, Any]]:
@@ -571,26 +728,23 @@ def _registered(name: str) -> tuple[type[Learner], dict[str, Any]]:
     return entry.cls, entry.options
 
 
-def _prior_trials(
-    prior: Session, theta0: ArrayLike | None, target: ArrayLike | None
-) -> list[Trial]:
+def _prior_trials(prior: Session, theta0: ArrayLike | None, target: ArrayLike | None) -> _Trials:
     """The recorded trials of ``prior``, refused if it has none or another task shape."""
-    trials = prior.trials
-    if not trials:
+    trials = prior._history()
+    if not trials.n:
         raise ValueError(f"{prior.path} has no recorded trial to start from")
-    d, m = trials[0].theta.size, trials[0].feedback.size
+    d, m = trials.thetas.shape[1], trials.feedback.shape[1]
     for name, value, size in (("theta0", theta0, d), ("target", target, m)):
         if value is not None and np.size(value) != size:
             raise ValueError(
                 f"{prior.path} is another task's journal: its trials have {size} values of "
                 f"{'θ' if name == 'theta0' else 'feedback'}, the new {name} has {np.size(value)}"
             )
-    return trials
+    return _Trials(trials.thetas, trials.feedback, None)
 
 
-def _ask_stored(learner: Learner, theta_text: str, number: int, path: Path) -> Array:
+def _ask_stored(learner: Learner, theta: Array, number: int, path: Path) -> Array:
     """Ask ``learner``; the θ must be the stored θ of trial ``number``, bit for bit."""
-    theta = np.array(_load(theta_text, f"the theta of trial {number}", path), dtype=float)
     asked = learner.ask()
     if not np.array_equal(asked, theta):
         raise JournalError(
@@ -608,22 +762,27 @@ def _load(text: Any, what: str, path: Path) -> Any:
         raise JournalError(f"{path} is damaged: {what} is not valid JSON ({exc})") from exc
 
 
+def _close(learner: Any) -> None:
+    """End a learner's worker thread, if it has one (DFO-LS)."""
+    close = getattr(learner, "close", None)
+    if callable(close):
+        close()
+
+
 def upgrade_journal(path: str | os.PathLike[str], *, timeout: float = 5.0) -> Path:
-    """Convert a format-1 journal (a learner state on every row) to the current format.
+    """Convert a journal of format 1 (a learner state on every row) or 2 (a trial per row, as
+    JSON text) to the current format.
 
     The learner is rebuilt by replaying the recorded trials (each asked θ must be the stored
-    one); the new journal replaces the old file atomically, and the old file is kept as
-    ``PATH.format1``. Returns the kept old file.
+    one, so a changed trial is refused); the new journal replaces the old file atomically, and
+    the old file is kept as ``PATH.formatN``. Returns the kept old file.
     """
     path = Path(path)
-    backup = path.with_name(path.name + ".format1")
-    if backup.exists():
-        raise FileExistsError(f"cannot upgrade {path}: {backup} already exists")
     conn = _connect(path, timeout, create=False)
     try:
         version = conn.execute("SELECT name, version FROM archer_format").fetchall()
-        if version != [(FORMAT_NAME, 1)]:
-            raise JournalError(f"{path} is not a session journal of format 1 ({version!r})")
+        if version not in ([(FORMAT_NAME, 1)], [(FORMAT_NAME, 2)]):
+            raise JournalError(f"{path} is not a session journal of format 1 or 2 ({version!r})")
         config = _load(conn.execute("SELECT config FROM session").fetchone()[0], "config", path)
         rows = conn.execute(
             "SELECT trial, theta, feedback, proposed_at, recorded_at FROM trials ORDER BY trial"
@@ -632,69 +791,65 @@ def upgrade_journal(path: str | os.PathLike[str], *, timeout: float = 5.0) -> Pa
         raise _journal_error(exc, path) from exc
     finally:
         conn.close()
+    backup = path.with_name(f"{path.name}.format{version[0][1]}")
+    if backup.exists():
+        raise FileExistsError(f"cannot upgrade {path}: {backup} already exists")
     if Path(f"{path}-wal").exists():
         raise JournalError(f"cannot upgrade {path}: another process has it open; try again")
     *recorded, pending = rows
-    learner = _fresh(config, [])  # a format 1 journal has no prior trials
+
+    def values(index: int, what: str, of: list[Any]) -> Array:
+        return np.array([_load(r[index], f"the {what} of trial {r[0]}", path) for r in of])
+
+    d = len(config["theta0"])
+    trials = _Trials(
+        values(1, "theta", recorded).reshape(len(recorded), d),
+        values(2, "feedback", recorded).reshape(len(recorded), -1),
+        None,
+    )
+    theta = values(1, "theta", [pending]).reshape(d)
+    learner = _replayed(config, trials, path)
     try:
-        for number, theta_text, fb_text, _, _ in recorded:
-            theta = _ask_stored(learner, theta_text, number, path)
-            learner.tell(theta, _load(fb_text, f"the feedback of trial {number}", path))
-        state = _without_history(learner.state_dict())
-        _ask_stored(learner, pending[1], pending[0], path)
+        state = learner.state_dict(history=False)
+        _ask_stored(learner, theta, pending[0], path)
     finally:
         _close(learner)
+    times = [[r[3], r[4]] for r in recorded]
     os.link(path, backup)
-    _new_journal(path, config, [r[1:] for r in recorded], pending[1], state, timeout, replace=True)
+    _new_journal(path, config, trials, theta, state, timeout, times=times, replace=True)
     return backup
-
-
-class _Pending(NamedTuple):
-    """The pending row: its number, θ (and its stored text), the learner state, the digest."""
-
-    number: int
-    theta: Array
-    theta_text: str
-    state: dict[str, Any]
-    digest: str | None
-
-
-def _without_history(state: dict[str, Any]) -> dict[str, Any]:
-    """A learner state without what the trial rows hold (:data:`HISTORY`)."""
-    return {k: v for k, v in state.items() if k not in HISTORY}
-
-
-def _digest(history: list[tuple[str, str]]) -> str:
-    """SHA-256 of the recorded rows' stored texts, in order."""
-    h = hashlib.sha256()
-    for theta, feedback in history:
-        h.update(f"{theta}|{feedback}\n".encode())
-    return h.hexdigest()
-
-
-def _close(learner: Any) -> None:
-    """End a learner's worker thread, if it has one (DFO-LS)."""
-    close = getattr(learner, "close", None)
-    if callable(close):
-        close()
 
 
 def _new_journal(
     path: Path,
     config: dict[str, Any],
-    recorded: list[tuple[str, str, str, str]],
-    theta: str,
+    recorded: _Trials,
+    theta: Array,
     state: dict[str, Any],
     timeout: float,
     *,
+    times: list[list[str]] | None = None,
     replace: bool = False,
 ) -> None:
     """Write a complete journal under a temporary name, then move it into place atomically.
 
-    ``recorded`` holds (θ text, feedback text, proposed_at, recorded_at) of the recorded trials;
-    ``theta`` and ``state`` are the pending trial's. Without ``replace`` an existing ``path``
-    is never replaced (another process created the session meanwhile).
+    ``recorded`` holds the recorded trials and ``times`` their (proposed_at, recorded_at)
+    (default: now); ``theta`` and ``state`` are the pending trial's. Without ``replace`` an
+    existing ``path`` is never replaced (another process created the session meanwhile).
     """
+    now = _now()
+    times = [[now, now]] * recorded.n if times is None else times
+    blocks = [
+        (
+            k,
+            start + 1,
+            min(BLOCK, recorded.n - start),
+            _blob(recorded.thetas[start : start + BLOCK]),
+            _blob(recorded.feedback[start : start + BLOCK]),
+            _dumps(times[start : start + BLOCK]),
+        )
+        for k, start in enumerate(range(0, recorded.n, BLOCK))
+    ]
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     leftovers = (tmp, tmp.with_name(tmp.name + "-wal"), tmp.with_name(tmp.name + "-shm"))
     for leftover in leftovers:
@@ -707,22 +862,11 @@ def _new_journal(
                 conn.execute(
                     "INSERT INTO archer_format VALUES (?, ?)", (FORMAT_NAME, FORMAT_VERSION)
                 )
-                conn.execute("INSERT INTO session VALUES (1, ?, ?)", (_dumps(config), _now()))
-                conn.executemany(
-                    "INSERT INTO trials (trial, theta, feedback, proposed_at, recorded_at) "
-                    "VALUES (?, ?, ?, ?, ?)",
-                    [(i + 1, t, f, p, r) for i, (t, f, p, r) in enumerate(recorded)],
-                )
+                conn.execute("INSERT INTO session VALUES (1, ?, ?)", (_dumps(config), now))
+                conn.executemany("INSERT INTO blocks VALUES (?, ?, ?, ?, ?, ?)", blocks)
                 conn.execute(
-                    "INSERT INTO trials (trial, theta, state, digest, proposed_at) "
-                    "VALUES (?, ?, ?, ?, ?)",
-                    (
-                        len(recorded) + 1,
-                        theta,
-                        _dumps(state),
-                        _digest([(t, f) for t, f, _, _ in recorded]),
-                        _now(),
-                    ),
+                    "INSERT INTO pending VALUES (1, ?, ?, ?, ?, ?)",
+                    (recorded.n + 1, _blob(theta), _dumps(state), recorded.digest(), now),
                 )
         finally:
             conn.close()
@@ -757,11 +901,12 @@ def _check_format(conn: sqlite3.Connection, path: Path) -> None:
     if len(rows) != 1 or rows[0][0] != FORMAT_NAME:
         raise JournalError(f"{path} is not an archer session journal (format {rows!r})")
     version = rows[0][1]
-    if version == 1:
+    if version in (1, 2):
+        why = "grew quadratically" if version == 1 else "was read a row per trial"
         raise JournalError(
-            f"{path} is a session journal of format 1 (an older archer, whose journal grew "
-            f"quadratically); convert it with 'archer session upgrade {path}' (the old file "
-            "is kept next to it)"
+            f"{path} is a session journal of format {version} (an older archer, whose journal "
+            f"{why}); convert it with 'archer session upgrade {path}' (the old file is kept "
+            "next to it)"
         )
     if not isinstance(version, int) or version != FORMAT_VERSION:
         newer = isinstance(version, int) and version > FORMAT_VERSION
@@ -797,7 +942,7 @@ def _journal_error(exc: sqlite3.Error, path: Path) -> JournalError:
         return JournalError(f"{path} is locked by another process; try again ({text})")
     if "not a database" in text:
         return JournalError(f"{path} is not an archer session journal ({text})")
-    if "malformed" in text or "corrupt" in text:
+    if "malformed" in text or "corrupt" in text or "decode" in text:
         return JournalError(f"{path} is damaged: SQLite reports '{text}'; restore it from a backup")
     return JournalError(f"{path}: {text}")
 
