@@ -119,3 +119,33 @@ def test_toml_options_are_typed_in_a_sweep(tmp_path):
     with pytest.raises(ValueError, match=r"tie_break must be a boolean .* got 'no'"):
         sweep(_study({"tie_break": "no"}), tmp_path / "no.sqlite", backend="sequential")
     assert not (tmp_path / "no.sqlite").exists()
+
+
+def _config_classes():
+    from archer.learners.registry import learner_entry, learner_names
+
+    return sorted({learner_entry(n).cls.Config for n in learner_names()}, key=lambda c: c.__name__)
+
+
+@pytest.mark.parametrize("config_cls", _config_classes(), ids=lambda c: c.__name__)
+def test_a_config_built_directly_refuses_text_and_wrong_types(config_cls):
+    """Only make_config reads text: ``ARCHERConfig(tie_break="false")`` is refused, not on."""
+    import dataclasses
+    import typing
+
+    hints = typing.get_type_hints(config_cls)
+    checked = 0
+    for field in dataclasses.fields(config_cls):
+        kind = hints[field.name]
+        if kind in (bool, int, float):
+            text = {bool: "false", int: "3", float: "0.5"}[kind]
+            with pytest.raises(TypeError, match=f"{config_cls.__name__}.{field.name} must be"):
+                config_cls(**{field.name: text})
+            checked += 1
+        if kind is bool:
+            with pytest.raises(TypeError, match="must be a boolean"):
+                config_cls(**{field.name: 1})
+    default = config_cls()
+    assert config_cls(**dataclasses.asdict(default)) == default
+    if not dataclasses.fields(config_cls):
+        assert checked == 0

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from archer._validation import Array, SeedLike, at_least, positive
 from archer.learners.base import Learner
 from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
-from archer.learners.options import make_config
+from archer.learners.options import check_fields, make_config
 
 
 def archer_step(
@@ -96,6 +96,7 @@ class ARCHERConfig:
     tie_break_scale: float = 1.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         at_least(self.n_best, 2, "n_best")
         at_least(self.warmup, 2, "warmup")
         positive(self.warmup_std, "warmup_std")

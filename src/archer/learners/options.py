@@ -13,7 +13,9 @@ it expects:
 - ``tuple[X, ...]`` / ``tuple[X, Y]``: a list or tuple (or comma-separated text) of such values;
 - ``str``: a string; any other annotation: the value as it is.
 
-An unknown field is refused with the list of the valid ones.
+An unknown field is refused with the list of the valid ones. A config built directly, not
+through :func:`make_config`, checks its fields in its ``__post_init__`` with
+:func:`check_fields`: the same types, but no text for a field that is not a string.
 """
 
 from __future__ import annotations
@@ -58,6 +60,47 @@ def make_config(config_cls: type[C], options: Mapping[str, Any]) -> C:
         for key, value in options.items()
     }
     return config_cls(**values)
+
+
+def check_fields(config: Any) -> None:
+    """Check (and coerce, an int to a float) every field of the frozen dataclass ``config``
+    by its annotation, as :func:`make_config` does; text is refused for a field that is not a
+    string (``ARCHERConfig(tie_break="false")``: text is read only by :func:`make_config`).
+
+    Raises:
+        TypeError: a value of the wrong type, naming the field, the value and the type.
+    """
+    cls = type(config)
+    try:
+        hints = typing.get_type_hints(cls)
+    except Exception:  # an annotation that cannot be resolved: nothing to check against
+        return
+    for field in dataclasses.fields(config):
+        kind, value = hints.get(field.name, Any), getattr(config, field.name)
+        name = f"{cls.__name__}.{field.name}"
+        if _holds_text(value) and not _takes_text(kind):
+            raise TypeError(
+                f"{name} must be {_expected(kind)}, got the text {short(value)}; text is "
+                "converted only by make_config (and --option, TOML)"
+            )
+        object.__setattr__(config, field.name, convert(value, kind, name))
+
+
+def _holds_text(value: Any) -> bool:
+    if isinstance(value, str):
+        return True
+    return isinstance(value, list | tuple) and any(_holds_text(v) for v in value)
+
+
+def _takes_text(kind: Any) -> bool:
+    if kind is str or kind is Any:
+        return True
+    return any(_takes_text(a) for a in typing.get_args(kind) if a is not Ellipsis)
+
+
+def _expected(kind: Any) -> str:
+    names = {bool: "a boolean", int: "an integer", float: "a number"}
+    return names.get(kind, f"of type {getattr(kind, '__name__', kind)}")
 
 
 def convert(value: Any, kind: Any, name: str) -> Any:

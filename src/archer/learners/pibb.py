@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, positive
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
+from archer.learners.options import check_fields
 
 
 def pibb_weights(costs: Array, eliteness: float) -> Array:
@@ -52,6 +53,7 @@ class PIBBConfig:
     decay: float = 0.8
 
     def __post_init__(self) -> None:
+        check_fields(self)
         positive(self.exploration_std, "exploration_std")
         at_least(self.batch, 2, "batch")
         positive(self.eliteness, "eliteness")

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike
 from archer._validation import Array, SeedLike, at_least, positive
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
 from archer.learners.batched import Batch, BatchEvaluate, BatchTrials, insert_sorted
-from archer.learners.options import make_config
+from archer.learners.options import check_fields, make_config
 
 
 def power_update(mean: Array, thetas: Array, returns: Array, n_best: int) -> Array:
@@ -79,6 +79,7 @@ class PoWERConfig:
     variance_clip: tuple[float, float] = (0.1, 10.0)
 
     def __post_init__(self) -> None:
+        check_fields(self)
         at_least(self.n_best, 1, "n_best")
         positive(self.exploration_std, "exploration_std")
         at_least(self.variance_best, 2, "variance_best")

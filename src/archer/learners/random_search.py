@@ -12,6 +12,7 @@ from typing import ClassVar
 
 from archer._validation import Array, positive
 from archer.learners.base import Learner
+from archer.learners.options import check_fields
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,7 @@ class RandomSearchConfig:
     std: float = 0.5
 
     def __post_init__(self) -> None:
+        check_fields(self)
         positive(self.std, "std")
 
 

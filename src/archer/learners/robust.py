@@ -56,6 +56,7 @@ import numpy as np
 from archer._validation import Array, brief
 from archer.learners.base import Learner
 from archer.learners.forgetting import stale_trials
+from archer.learners.options import check_fields
 
 _RCOND = 1e-12  # relative singular-value cut-off of the fit and the step [ours]
 _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties survive rounding
@@ -295,6 +296,7 @@ class RobustARCHERConfig:
     change_alpha: float = 0.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if not 0 <= self.change_alpha < 1:
             raise ValueError(f"change_alpha must be in [0, 1), got {self.change_alpha!r}")
         if self.scale is None:

@@ -10,6 +10,7 @@ Fig. 2 draws the arrow trajectories in (x1, x2, x3) metres with x1 lateral, x2 a
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,14 +19,18 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from archer._validation import Array
+from archer.results.export import atomic_write_bytes
 
 COLOURS = {"power": "tab:blue", "archer": "tab:red"}
 LABELS = {"power": "PoWER", "archer": "ARCHER"}
 
 
 def _save(fig: Figure, path: Path) -> None:
+    """Save ``fig`` to ``path`` in the format its suffix names, through the atomic writer."""
     fig.tight_layout()
-    fig.savefig(path)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=path.suffix.lstrip(".") or "png")
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def plot_learning_curves(

@@ -28,16 +28,29 @@ from archer.results.store import SQLITE_MAGIC, ResultsStore, StoreError, TrialRo
 
 @contextmanager
 def atomic_write(path: str | Path) -> Iterator[IO[str]]:
-    """Open ``path`` for writing through a temporary file that replaces it on success.
+    """Open ``path`` for writing text through a temporary file that replaces it on success.
 
     Raises:
         OSError: naming ``path`` (not the temporary file) when it cannot be written.
     """
-    path = Path(path)
+    with _atomic(Path(path), "w") as handle:
+        yield handle
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` as :func:`atomic_write` writes text (an image, a figure)."""
+    with _atomic(Path(path), "wb") as handle:
+        handle.write(data)
+
+
+@contextmanager
+def _atomic(path: Path, mode: str) -> Iterator[Any]:
     refuse_database(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        handle = open(tmp, "w", newline="", encoding="utf-8")
+        handle = (
+            open(tmp, mode, newline="", encoding="utf-8") if "b" not in mode else open(tmp, mode)
+        )
     except OSError as exc:
         raise OSError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
     try:

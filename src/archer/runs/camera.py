@@ -20,11 +20,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from archer._validation import Array, SeedLike, as_rng, at_least, positive
 from archer.learners.base import Learner
+from archer.results.export import atomic_write_bytes
 from archer.tasks.archery import ArcheryTask
 from archer.vision.colour import ColourModel
 from archer.vision.detect import DetectorConfig, detect
@@ -178,9 +180,7 @@ def run_camera_session(
             supersample=1,
         )
         if out_dir is not None:
-            import cv2
-
-            cv2.imwrite(str(out_dir / f"shot_{k + 1:03d}.jpg"), photo.image)
+            _save_photo(out_dir / f"shot_{k + 1:03d}.jpg", photo.image)
         detected, confidence, failure = None, None, None
         try:
             found = detect(photo.image, model, config)
@@ -200,3 +200,13 @@ def run_camera_session(
             stop_reason = "within"
             break
     return CameraSessionResult(tuple(shots), stop_reason)
+
+
+def _save_photo(path: Path, image: Any) -> None:
+    """Write ``image`` as a JPEG through the atomic writer (a failed encoding is an error)."""
+    import cv2
+
+    ok, data = cv2.imencode(".jpg", image)
+    if not ok:
+        raise OSError(f"cannot encode {str(path)!r} as a JPEG")
+    atomic_write_bytes(path, data.tobytes())

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, at_least, brief, positive, short
 from archer.learners.base import RewardFn, ScalarLearner, exp_distance_reward
+from archer.learners.options import check_fields
 from archer.learners.peers._replay import ReplayLearner, require
 
 
@@ -41,6 +42,7 @@ class CMAESConfig:
     popsize: int | None = None
 
     def __post_init__(self) -> None:
+        check_fields(self)
         positive(self.sigma0, "sigma0")
         if self.popsize is not None:
             at_least(self.popsize, 2, "popsize")

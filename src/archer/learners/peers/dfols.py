@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from archer._validation import Array, SeedLike, positive
+from archer.learners.options import check_fields
 from archer.learners.peers._replay import require
 from archer.learners.peers._thread import Solve, SolverThread, ThreadedSolverLearner
 from archer.learners.robust import random_frame
@@ -56,6 +57,7 @@ class DFOLSConfig:
     maxfun: int = 10_000
 
     def __post_init__(self) -> None:
+        check_fields(self)
         positive(self.rhobeg, "rhobeg")
         if self.maxfun < 1:
             raise ValueError(f"maxfun must be at least 1, got {self.maxfun}")
