@@ -126,7 +126,7 @@ class Session:
         )
         if not isinstance(self.config, dict):
             raise JournalError(f"{path} is damaged: its session config is not a table")
-        self._expected = self._pending().number
+        self._expected = self._pending_number()
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -235,7 +235,7 @@ class Session:
     @property
     def pending_trial(self) -> int:
         """The 1-based number of the trial whose θ is to be executed next."""
-        return self._pending().number
+        return self._pending_number()
 
     def next_theta(self) -> Array:
         """The θ to execute next; the same θ until a feedback is recorded for it."""
@@ -445,13 +445,15 @@ class Session:
         except sqlite3.Error as exc:
             raise _journal_error(exc, self.path) from exc
 
-    def _pending(self) -> _Pending:
-        row = self._one("SELECT trial, theta, state, digest, proposed_at FROM pending")
-        if row is None:
+    def _pending_number(self) -> int:
+        row = self._one("SELECT trial FROM pending")
+        if row is None or type(row[0]) is not int or row[0] < 1:
             raise JournalError(f"{self.path} has no pending trial: the journal is damaged")
-        number = row[0]
-        if isinstance(number, bool) or not isinstance(number, int) or number < 1:
-            raise JournalError(f"{self.path} is damaged: the pending trial is {number!r}")
+        return int(row[0])
+
+    def _pending(self) -> _Pending:
+        number = self._pending_number()
+        row = self._one("SELECT trial, theta, state, digest, proposed_at FROM pending")
         what, d = f"the theta of trial {number}", len(self.config["theta0"])
         theta = _floats(row[1], 1, _width(row[1], what, self.path, d, 1))
         if not np.isfinite(theta).all():
@@ -480,7 +482,7 @@ class Session:
             _width(theta_bytes, f"the thetas of {what}", self.path, d, count)
             m = _width(fb_bytes, f"the feedback of {what}", self.path, m, count)
             n += count
-        pending = self._pending().number
+        pending = self._pending_number()
         if pending != n + 1:
             raise JournalError(
                 f"{self.path} is inconsistent: {n} trials are recorded but the pending trial "
