@@ -45,7 +45,8 @@ from archer.tasks.presets import make_task
 
 ROOT, OLD_TRIALS, AFTER, RADIUS = 2024, 30, 20, 0.05
 PEERS = ("archer", "dfols", "cma_es")
-FORGET = 1e-3  # change_alpha of the rows "forgetting", "same learner", "from the old trials"
+FORGET = None  # change_alpha of the rows "forgetting", "same learner", "from the old trials":
+# robust ARCHER's default
 SPECIAL = ("from the old trials", "robust_archer restarted")
 ROWS = {
     "moving_target": ("memory", "robust_archer restarted", *PEERS),
@@ -91,8 +92,8 @@ def after_change(i: int) -> list[int]:
             task = ChangingArchery(**after)
             if row in ("memory", "same learner", "no forgetting"):  # the old learner goes on
                 state = old.state_dict()
-                alpha = FORGET if row == "same learner" else 0.0
-                state["config"] = {**state["config"], "change_alpha": alpha}
+                if row == "no forgetting":
+                    state["config"] = {**state["config"], "change_alpha": 0.0}
                 result = run_schedule(
                     task,
                     robust,
@@ -110,7 +111,6 @@ def after_change(i: int) -> list[int]:
                     policy="memory" if row == "from the old trials" else "restart",
                     prior=prior,
                     stop_within=RADIUS,
-                    **({"change_alpha": FORGET} if row == "from the old trials" else {}),
                 )
             hit = result.first_hits(RADIUS)[0]
             out.append(AFTER + 1 if hit is None else hit)

@@ -83,14 +83,17 @@ def linear_system(jump_at, noise, seed):
 
 
 def misses_after(jump_at, alpha, noise, trials=40):
-    learner = RobustARCHER(np.zeros(3), [0.3, -0.2], seed=0, change_alpha=alpha)
+    options = {} if alpha is None else {"change_alpha": alpha}
+    learner = RobustARCHER(np.zeros(3), [0.3, -0.2], seed=0, **options)
     run_session(linear_system(jump_at, noise, 5), learner, trials)
     return learner
 
 
 def test_robust_archer_recovers_from_a_jump_only_with_its_change_detector():
-    """Fails if the detector is removed (or never fires): the old offsets keep the aim off."""
-    with_memory = misses_after(20, 1e-3, 0.005)
+    """Fails if the detector is removed (or never fires, or is off by default): the old
+    offsets keep the aim off. No flag is set: the learner sees the noise, so it can tell a
+    change from curvature."""
+    with_memory = misses_after(20, None, 0.005)
     without = misses_after(20, 0.0, 0.005)
     truth = A @ np.array(with_memory.history.thetas[-5:]).T + np.array([[0.3], [-0.2]])
     miss_with = np.linalg.norm(truth.T - [0.3, -0.2], axis=1).max()
@@ -108,15 +111,34 @@ def test_on_a_stationary_system_the_detector_changes_nothing():
 
 
 def test_after_a_jump_the_old_map_with_the_new_offset_aims_the_next_trial():
-    """A jump of the offset alone: two trials after the one that showed it, the learner is exact,
-    because the old trials' J is kept (corrected by the new trials) while too few new trials
-    make a map (the first is cut at Δ₀ = 4 scales)."""
+    """A new session from an old one's trials, on a system whose offset has jumped: two trials
+    after the one that showed it, the learner is exact, because the old trials' J is kept
+    (corrected by the new trials) while too few new trials make a map. Trials from another
+    session may come from another system, so the detector runs on them without noise too."""
     f = linear_system(20, 0.0, 5)
-    learner = RobustARCHER(np.zeros(3), [0.3, -0.2], seed=0, change_alpha=1e-3)
-    run_session(f, learner, 22)  # 20 on the old system, 2 on the new
+    old = RobustARCHER(np.zeros(3), [0.3, -0.2], seed=0)
+    run_session(f, old, 20)
+    assert "changes_detected" not in old.counters  # noise-free: the detector stays quiet
+    history = old.history
+    learner = RobustARCHER.from_history(history.thetas, history.feedback, [0.3, -0.2], seed=0)
+    run_session(f, learner, 2)  # 2 on the new system
     assert learner.counters.get("changes_detected", 0) == 1
     theta = learner.ask()
     assert np.linalg.norm(A @ theta) < 1e-9  # A θ + shift = target
+
+
+def test_without_noise_curvature_is_not_taken_for_a_change():
+    """Fails if the detector runs without evidence of noise: on a noise-free nonlinear problem
+    it takes the curvature of converging trials for a change and forgets trials the fit needs."""
+    from archer.tasks.presets import make_task
+
+    task = make_task("mgh_rosenbrock", 0)
+    default = RobustARCHER(task.theta0, seed=0)
+    never = RobustARCHER(task.theta0, seed=0, change_alpha=0.0)
+    run_session(task, default, 60)
+    run_session(task, never, 60)
+    assert "changes_detected" not in default.counters
+    np.testing.assert_array_equal(default.history.thetas, never.history.thetas)
 
 
 def test_forgetting_on_a_steep_problem_stays_finite_and_quiet():

@@ -38,7 +38,12 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 9. **Forgetting**: trials older than a change of the system that the change detector of
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
    make a map, the old trials' J is kept, corrected by the least change that fits the new
-   ones); on a stationary system nothing is.
+   ones); on a stationary system nothing is. The detector runs only where a change can be
+   told from curvature: once the learner has seen noise (σ̂² > 0; a drift shows as misses that
+   do not shrink with the step, too), or on trials that came from another session
+   (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
+   converging trials drift with the curvature alone, and the detector would take that for a
+   change.
 
 Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``resolution_cuts``,
 ``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
@@ -286,14 +291,13 @@ class RobustARCHERConfig:
             number, one per component of θ, or ``None`` for DFO-LS's default
             0.1·max(‖θ₀‖∞, 1) [CFMR19]. Every other length in θ is a multiple of it.
         change_alpha: false-alarm level of the change detector that forgets the trials older
-            than a change of the system (:mod:`~archer.learners.forgetting`); 1e-3 [ours] is
-            the level of the drift benchmark (docs/retargeting.md); 0 (the default for now)
-            never forgets: in a noise-free converging session the detector also fires on the
-            curvature the local fit cannot explain and takes away trials that fit needs.
+            than a change of the system (:mod:`~archer.learners.forgetting`), which runs only
+            on evidence that tells a change from curvature (module docstring, item 9);
+            1e-3 [ours]; 0 never forgets.
     """
 
     scale: float | tuple[float, ...] | None = None
-    change_alpha: float = 0.0
+    change_alpha: float = 1e-3
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -499,8 +503,11 @@ class RobustARCHER(Learner):
             return 0
         key = ("memory", 0, self.n_told)
         if key not in self._fits:
-            x, feedback = self._arrays()
-            self._store(key, stale_trials(x, feedback, self.config.change_alpha))
+            if self.sigma2 > 0 or self.n_prior > 0:
+                x, feedback = self._arrays()
+                self._store(key, stale_trials(x, feedback, self.config.change_alpha))
+            else:  # 9. no evidence that tells a change from curvature: nothing more forgotten
+                self._store(key, self.forgotten)
         start: int = self._fits[key]
         return start
 
