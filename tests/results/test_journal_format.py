@@ -279,3 +279,40 @@ def test_a_damaged_page_is_named_with_the_file(tmp_path, cli):
     assert str(path) in err and "damaged" in err, err
     with pytest.raises(JournalError, match="damaged"):
         Session.open(path)
+
+
+def test_blocks_fill_split_and_shrink_across_record_undo_and_prior(tmp_path, monkeypatch):
+    """With blocks of 4 trials: 9 records make blocks of 4, 4, 1; undo empties and shrinks the
+    last block; recording again gives the uninterrupted session; a session started from it
+    copies its trials into blocks of its own."""
+    import archer.results.journal as journal
+
+    monkeypatch.setattr(journal, "BLOCK", 4)
+    straight, path = tmp_path / "a.archer.db", tmp_path / "b.archer.db"
+    for p in (straight, path):
+        with Session.create(p, seed=4) as s:
+            for _ in range(9):
+                s.record(shoot(s.next_theta()))
+
+    def counts(p):
+        with sqlite3.connect(p) as conn:
+            rows = conn.execute("SELECT first, count FROM blocks ORDER BY block").fetchall()
+        conn.close()
+        return rows
+
+    assert counts(path) == [(1, 4), (5, 4), (9, 1)]
+    with Session.open(path) as s:
+        removed = [s.undo().trial, s.undo().trial]
+        assert removed == [9, 8] and counts(path) == [(1, 4), (5, 3)]
+        for _ in range(2):
+            s.record(shoot(s.next_theta()))
+    assert dump(path) == dump(straight)
+    with Session.open(path) as old:
+        new = Session.create(tmp_path / "c.archer.db", seed=5, prior=old)
+    with new, Session.open(straight) as reference:
+        assert counts(new.path) == [(1, 4), (5, 4), (9, 1)] and new.n_prior == 9
+        assert [t.theta.tobytes() for t in new.trials] == [
+            t.theta.tobytes() for t in reference.trials
+        ]
+        new.record(shoot(new.next_theta()))
+        assert counts(new.path) == [(1, 4), (5, 4), (9, 2)]
