@@ -126,3 +126,21 @@ def test_without_opencv_the_error_names_the_extra():
     )
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
     assert 'pip install "archer[vision]"' in proc.stderr
+
+
+def test_outputs_never_replace_a_store_and_leave_no_temporary(tmp_path, capsys):
+    """Photos, labels, truth, models and annotated images go through the atomic writer."""
+    import sqlite3
+
+    store = tmp_path / "shot_001.jpg"  # an SQLite file where the first photo would go
+    sqlite3.connect(store).execute("CREATE TABLE t (x)").connection.close()
+    before = store.read_bytes()
+    code, _, err = run(capsys, "render", str(tmp_path), "--count", "1", "--seed", "4")
+    assert code == 1 and "SQLite database" in err and len(err.strip().splitlines()) == 1
+    assert store.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot_001.jpg"]
+    (out := tmp_path / "ok").mkdir()
+    run(capsys, "render", str(out), "--count", "1", "--seed", "4")
+    code, _, err = run(capsys, "detect", str(out / "shot_001.jpg"), "--show", str(out / "a.txt"))
+    assert code == 1 and "cannot write" in err and "a.txt" in err
+    assert not any(p.name.startswith(".") for p in out.iterdir())

@@ -14,6 +14,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from archer.results.export import atomic_write, atomic_write_bytes
+
 app = typer.Typer(
     help="Feedback from a camera: find the face and the arrow in a photo.",
     no_args_is_help=True,
@@ -49,7 +51,6 @@ def render_cmd(
 ) -> None:
     """Write random labelled photos: NAME.jpg, NAME.labels.png (for calibrate), NAME.json
     (truth), and NAME.previous.jpg where a set's photo has an older arrow in it."""
-    import cv2
 
     from archer._validation import at_least
     from archer.vision.colour import label_path
@@ -72,12 +73,10 @@ def render_cmd(
                 samples[i].face_diameter,
             )
         image = out_dir / f"shot_{i + 1:03d}.jpg"
-        cv2.imwrite(str(image), shot.image, [cv2.IMWRITE_JPEG_QUALITY, 100])
-        cv2.imwrite(str(label_path(image)), shot.labels)
+        _write_image(image, shot.image)
+        _write_image(label_path(image), shot.labels)
         if previous is not None:
-            cv2.imwrite(
-                str(image.with_suffix(".previous.jpg")), previous, [cv2.IMWRITE_JPEG_QUALITY, 100]
-            )
+            _write_image(image.with_suffix(".previous.jpg"), previous)
         truth = {
             "hits": shot.hits.tolist(),
             "face_diameter": face,
@@ -85,7 +84,8 @@ def render_cmd(
             "tips_px": shot.tips_px.tolist(),
             "plane_to_image": shot.plane_to_image.tolist(),
         }
-        image.with_suffix(".json").write_text(json.dumps(truth, indent=1))
+        with atomic_write(image.with_suffix(".json")) as handle:
+            handle.write(json.dumps(truth, indent=1))
         lat, ver = shot.hits[-1]
         typer.echo(f"{image}  true hit ({lat:+.4f}, {ver:+.4f}) m, face {face} m")
 
@@ -198,7 +198,6 @@ def detect_cmd(
     Exit code 0: a reliable hit; 2: a hit with low confidence (printed, flagged); 1: an error
     (no face, no arrow, several arrows, arrow off the face, unreadable file).
     """
-    import cv2
 
     from archer.vision.annotate import annotate
     from archer.vision.colour import ColourModel
@@ -221,8 +220,7 @@ def detect_cmd(
     for note in found.notes:
         typer.echo(f"  note: {note}")
     if show is not None:
-        if not cv2.imwrite(str(show), annotate(photo, found, config)):
-            raise OSError(f"could not write {show}")
+        _write_image(show, annotate(photo, found, config))
         typer.echo(f"wrote {show}")
     if not found.reliable:
         typer.echo(
@@ -283,3 +281,17 @@ def demo_cmd(
 
 def _pair(v: np.ndarray) -> str:
     return f"({v[0]:+.3f}, {v[1]:+.3f})"
+
+
+def _write_image(path: Path, image: np.ndarray) -> None:
+    """Encode ``image`` by the suffix of ``path`` (JPEG at quality 100) and write it through the
+    atomic writer; a suffix OpenCV cannot encode is an error naming the file."""
+    import cv2
+
+    try:
+        ok, data = cv2.imencode(path.suffix or ".png", image, [cv2.IMWRITE_JPEG_QUALITY, 100])
+    except cv2.error as exc:
+        raise OSError(f"cannot write {str(path)!r}: OpenCV cannot encode {path.suffix!r}") from exc
+    if not ok:
+        raise OSError(f"cannot write {str(path)!r}: OpenCV cannot encode {path.suffix!r}")
+    atomic_write_bytes(path, data.tobytes())

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from archer._validation import Array, at_least
+from archer.results.export import atomic_write
 from archer.vision.errors import ImageError
 from archer.vision.render import CLASS_NAMES, IGNORE, OTHER, RING_CLASSES, TIP
 
@@ -171,8 +172,9 @@ class ColourModel:
             raise ValueError(f"not an archer colour model: {exc}") from exc
 
     def save(self, path: str | Path) -> None:
-        """Write the model to ``path`` as JSON."""
-        Path(path).write_text(self.to_json())
+        """Write the model to ``path`` as JSON (atomically: a crash leaves the old file)."""
+        with atomic_write(path) as handle:
+            handle.write(self.to_json())
 
     @classmethod
     def load(cls, path: str | Path) -> ColourModel:
