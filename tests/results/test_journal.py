@@ -115,16 +115,17 @@ def test_sigkill_between_record_and_next_loses_nothing(tmp_path):
     assert dump(killed) == dump(straight)
 
 
-@pytest.mark.parametrize("learner", ["archer", "cma_es", "dfols"])
+@pytest.mark.parametrize("learner", ["archer", "robust_archer", "cma_es", "dfols"])
 def test_sigkill_at_random_moments_loses_nothing(tmp_path, learner):
-    """ARCHER records in milliseconds and is killed at random; a peer's record replays its
+    """ARCHER and robust ARCHER (the default of ``archer session start``) record in
+    milliseconds and are killed at random; a peer's record replays its
     history (tenths of a second), so it is killed at random moments after 1 to 3 records.
 
     The pauses between records outlast the kill windows, so at least two runs are killed
     however fast the machine: 20 × 5 ms > 2 × 50 ms, and a peer's last 2 × 50 ms > 80 ms.
     """
     straight, killed = tmp_path / "a.archer.db", tmp_path / "b.archer.db"
-    total, peer = (20, False) if learner == "archer" else (10, True)
+    total, peer = (20, False) if learner in ("archer", "robust_archer") else (10, True)
     run(straight, total, learner=learner).close()
     reference = dump(straight)
     rng = np.random.default_rng(0)
