@@ -139,9 +139,13 @@ class PhotoColours:
 
     def mahalanobis2(self, yuv: Array) -> Array:
         """Squared Mahalanobis distance of points ``(n, 3)`` to each Gaussian, ``(n, k)``."""
-        inv = np.linalg.inv(self.covariances)
-        d = yuv[:, None, :] - self.means[None]
-        return np.einsum("nki,kij,nkj->nk", d, inv, d)
+        # Σ⁻¹ = L Lᵀ: dᵀ Σ⁻¹ d = ‖Lᵀ d‖², one Gaussian at a time (a 3-index einsum is slow).
+        chol = np.linalg.cholesky(np.linalg.inv(self.covariances))
+        out = np.empty((len(yuv), len(self.means)))
+        for i, (mean, low) in enumerate(zip(self.means, chol, strict=True)):
+            z = (yuv - mean) @ low
+            out[:, i] = np.einsum("ij,ij->i", z, z)
+        return out
 
     def classify_yuv(self, yuv: Array) -> NDArray[np.uint8]:
         """Class of YUV points: the most likely Gaussian's, or *other* (0) if none is close;
@@ -170,15 +174,31 @@ class PhotoColours:
 
 
 def _gaussian(x: Array) -> tuple[Array, Array] | None:
-    """Mean and covariance of ``x`` after trimming points beyond 3σ of the median [ours]."""
+    """Mean and covariance of ``x`` (integer grey levels 0–255, as floats) after trimming
+    points beyond 3σ of the median, σ from the median absolute deviation [ours]."""
     if len(x) < 8:
         return None
-    med = np.median(x, axis=0)
-    mad = 1.4826 * np.median(np.abs(x - med), axis=0) + 2.0
-    x = x[np.all(np.abs(x - med) < 3 * mad, axis=1)]
+    xi = x.astype(np.intp)
+    med = _channel_medians(xi, 256) / 2  # order statistics of integers, by counting
+    dev2 = np.abs(2 * xi - np.rint(2 * med).astype(np.intp))  # twice |x − med|: integers
+    mad = 1.4826 * _channel_medians(dev2, 511) / 4 + 2.0
+    x = x[np.all(dev2 < 6 * mad, axis=1)]
     if len(x) < 8:
         return None
-    return x.mean(axis=0), np.cov(x.T) + 4.0 * np.eye(3)
+    mean = x.mean(axis=0)
+    d = x - mean
+    return mean, d.T @ d / (len(x) - 1) + 4.0 * np.eye(3)
+
+
+def _channel_medians(xi: NDArray[np.intp], levels: int) -> Array:
+    """Twice the median of each column of non-negative integers below ``levels`` (twice: the
+    mean of the two middle values of an even count is a half-integer)."""
+    n, c = xi.shape
+    counts = np.bincount((xi + levels * np.arange(c)).ravel(), minlength=c * levels)
+    below = np.cumsum(counts.reshape(c, levels), axis=1)
+    lo = np.sum(below <= (n - 1) // 2, axis=1)  # the ((n − 1) // 2)-th and (n // 2)-th values
+    hi = np.sum(below <= n // 2, axis=1)
+    return np.asarray(lo + hi, float)
 
 
 def fit_colours(

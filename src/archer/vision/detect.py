@@ -23,8 +23,10 @@ Pipeline (after [RAS13 §7.4]; the adaptation and the geometry are ours):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -50,7 +52,7 @@ from archer.vision.face import (
     to_pixel,
     to_plane,
 )
-from archer.vision.orientation import Orientation, from_edges, from_marker
+from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
 SEED_SIZE = 400  # the seed works on images at most this wide [ours]
@@ -268,17 +270,16 @@ def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: Detecto
     outlines = ring_outlines(
         classes, seed.face_px, offset, image=np.ascontiguousarray(img[y0:y1, x0:x1])
     )
+    blur = _blur_px(np.asarray(cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY), np.uint8))
     try:
         g, rms, rings = fit_face_dropping_outermost(outlines, config.min_rings, config.max_ring_rms)
     except TargetNotFound as exc:
-        blur = _blur_px(np.asarray(cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY), np.uint8))
         if blur > 0.02 * seed.face_px + 2:
             raise TargetNotFound(
                 f"the photo is too blurred for the rings: edges spread over {blur:.1f} pixels "
                 f"on a face of radius {seed.face_px:.0f} pixels ({exc})"
             ) from exc
         raise
-    blur = _blur_px(np.asarray(cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY), np.uint8))
     if blur > MAX_BLUR * 0.2 * seed.face_px:
         raise TargetNotFound(
             f"the photo is too blurred for the rings: edges spread over {blur:.1f} pixels, more "
@@ -291,13 +292,33 @@ def _blur_px(gray: NDArray[np.uint8]) -> float:
     """Edge spread in pixels: contrast over the steepest gradients (a step blurred by a
     Gaussian of σ has a peak gradient of contrast / (σ √(2π))) [ours]."""
     g = gray.astype(np.float32)
-    grad = (
-        np.hypot(cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3))
-        / 8
+    grad = cv2.magnitude(
+        cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
     )
-    lo, hi = np.percentile(g, [5, 95])
-    peak = float(np.percentile(grad, 99.5))
+    counts = np.cumsum(np.bincount(gray.ravel(), minlength=256))
+    lo, hi = (
+        _quantile_sorted(lambda r: np.searchsorted(counts, r, "right"), g.size, q)
+        for q in (0.05, 0.95)
+    )
+    peak = _quantile(grad.ravel(), 0.995) / 8
     return float((hi - lo) / max(peak, 1e-6) / np.sqrt(2 * np.pi))
+
+
+def _quantile_sorted(at: Callable[[NDArray[np.intp]], NDArray[Any]], n: int, q: float) -> float:
+    """The q-quantile (``np.percentile``'s linear rule) of n values, ``at(ranks)`` giving the
+    values of the given ranks in sorted order."""
+    pos = q * (n - 1)
+    k = int(np.floor(pos))
+    a, b = np.asarray(at(np.array([k, min(k + 1, n - 1)])), float)
+    return float(a + (pos - k) * (b - a))
+
+
+def _quantile(x: NDArray[Any], q: float) -> float:
+    """The q-quantile of ``x`` as ``np.percentile`` gives it, by one partial sort."""
+    k = int(np.floor(q * (x.size - 1)))
+    ranks = [k, min(k + 1, x.size - 1)]
+    part = np.partition(x, ranks)
+    return _quantile_sorted(lambda r: part[r], x.size, q)
 
 
 def _orientation(
@@ -317,7 +338,7 @@ def _orientation(
     x0, y0 = max(int(cu) - reach, 0), max(int(cv) - reach, 0)
     x1, y1 = min(int(cu) + reach, gray.shape[1]), min(int(cv) + reach, gray.shape[0])
     shift = np.array([[1.0, 0, x0], [0, 1.0, y0], [0, 0, 1.0]])
-    roi = np.ascontiguousarray(gray[y0:y1, x0:x1])
+    roi = blank_face(np.ascontiguousarray(gray[y0:y1, x0:x1]), small @ shift)
     found = from_marker(roi, small @ shift)
     if found is None:  # the edges at most 400 pixels wide: long segments keep their angle
         j = max(1, int(np.ceil(max(roi.shape) / 400)))

@@ -90,9 +90,12 @@ def ring_outlines(
             beyond = _class_at(classes, pts + step * normal)
             outside |= beyond == k + 1 if k < 5 else (beyond == 0) | (beyond > 5)
         pts, normal = pts[inside & outside], normal[inside & outside]
+        if len(pts) < 12:
+            continue
+        every = max(1, len(pts) // max_points)  # refined one by one: thin out first
+        pts, normal = pts[::every], normal[::every]
         pts = pts + 0.5 * normal if image is None else refine_edges(image, pts, normal, probe)
-        if len(pts) >= 12:
-            out.append((0.2 * k, pts[:: max(1, len(pts) // max_points)] + offset))
+        out.append((0.2 * k, pts + offset))
     return out
 
 

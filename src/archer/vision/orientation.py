@@ -69,6 +69,18 @@ def _apart(angles: Array, mids: Array, gap: float = 0.3) -> bool:
     return bool(vertical.any() and (~vertical).any())
 
 
+def blank_face(gray: NDArray[np.uint8], g: Array, radius: float = 0.97) -> NDArray[np.uint8]:
+    """``gray`` with the face (the plane's disc of ``radius`` face radii through the map ``g``)
+    filled with the image's median grey: the marker and the edges are looked for outside the
+    face, where the rings would only cost the detectors time [ours]."""
+    t = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    ph = np.linalg.solve(g, np.stack([radius * np.cos(t), radius * np.sin(t), np.ones_like(t)]))
+    outline = np.rint((ph[:2] / ph[2]).T).astype(np.int32)
+    out = gray.copy()
+    cv2.fillPoly(out, [outline], int(np.median(gray[::4, ::4])))
+    return out
+
+
 def from_marker(gray: NDArray[np.uint8], g: Array) -> Orientation | None:
     """The rotation that makes a visible ArUco marker's edges the plane's axes, or ``None``.
 
