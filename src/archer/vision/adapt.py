@@ -164,9 +164,15 @@ class PhotoColours:
     def classify(self, yuv: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """Class of every pixel of a YUV ``uint8`` image, through its present quantised colours."""
         shift = 8 - QUANT_BITS
-        q = (yuv >> shift).astype(np.int32)
-        index = (q[..., 0] << 2 * QUANT_BITS) | (q[..., 1] << QUANT_BITS) | q[..., 2]
-        present = np.flatnonzero(np.bincount(index.ravel(), minlength=1 << 3 * QUANT_BITS))
+        q = yuv >> shift
+        index = q[..., 0].astype(np.int32)  # (Y << 2b) | (U << b) | V, in place
+        index <<= QUANT_BITS
+        index |= q[..., 1]
+        index <<= QUANT_BITS
+        index |= q[..., 2]
+        seen = np.zeros(1 << 3 * QUANT_BITS, bool)
+        seen[index.ravel()] = True
+        present = np.flatnonzero(seen)
         codes = np.c_[present >> 2 * QUANT_BITS, (present >> QUANT_BITS) & 63, present & 63]
         lut = np.zeros(1 << 3 * QUANT_BITS, np.uint8)
         lut[present] = self.classify_yuv((codes + 0.5) * (1 << shift))

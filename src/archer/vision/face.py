@@ -7,7 +7,7 @@
 2. The image → plane map G (rows g₁, g₂, g₃) sends every outline point p of disc k to radius
    0.2·k: with M = g₁g₁ᵀ + g₂g₂ᵀ and L = g₃g₃ᵀ this is pᵀ M p − r_k² pᵀ L p = 0, linear in (M, L):
    solved by linear least squares (Hartley-normalised points) with trimming of outliers, then
-   refined by Levenberg–Marquardt on the geometric residual. At least three rings are needed;
+   refined by Gauss–Newton on the geometric residual. At least three rings are needed;
    when the fit fails the outermost outline is dropped and the fit tried again.
 3. G is fixed up to a rotation of the plane (:func:`orient`): the plane's vertical is the image's
    vertical through the principal point turned by the camera's roll.
@@ -18,7 +18,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 from archer._validation import Array
 from archer.vision.errors import TargetNotFound
@@ -176,6 +175,38 @@ def _jacobian(g: Array, ph: Array) -> Array:
     return (coef[:, :, None] * ph[:, None, :]).reshape(len(ph), 9)
 
 
+def refine_fit(
+    g: Array, ph: Array, radii: Array, max_iter: int = 30, tol: float = 1e-10
+) -> tuple[Array, Array]:
+    """Minimise Σ (‖(q₁, q₂)‖/|q₃| − r)² over G (q = G p) from the linear fit, and return G
+    and the residuals.
+
+    Gauss–Newton: the step δ = −J⁺ r (least squares through the SVD, whose minimum-norm step
+    leaves G's free scale alone), halved until the sum of squares does not grow; stops when
+    ‖δ‖ < ``tol`` ‖G‖ [ours; a small dense problem, 9 unknowns].
+    """
+    v = (g / np.linalg.norm(g)).ravel()
+    res = _residuals(v.reshape(3, 3), ph, radii)
+    cost = float(res @ res)
+    for _ in range(max_iter):
+        step = np.linalg.lstsq(_jacobian(v.reshape(3, 3), ph), -res, rcond=1e-10)[0]
+        t = 1.0
+        for _ in range(12):
+            trial = v + t * step
+            trial /= np.linalg.norm(trial)
+            res_t = _residuals(trial.reshape(3, 3), ph, radii)
+            if float(res_t @ res_t) <= cost:
+                break
+            t /= 2
+        else:
+            break  # no step lowers the cost: at the minimum to rounding
+        moved = float(np.linalg.norm(trial - v))
+        v, res, cost = trial, res_t, float(res_t @ res_t)
+        if moved < tol:
+            break
+    return v.reshape(3, 3), res
+
+
 def fit_face(
     outlines: list[tuple[float, Array]], min_rings: int = 3, max_rms: float = 0.02
 ) -> tuple[Array, float, int]:
@@ -210,15 +241,8 @@ def fit_face(
         raise TargetNotFound(
             f"no archery face in the image: only {used} ring outline(s) fit concentric circles"
         )
-    fit = least_squares(
-        lambda v: _residuals(v.reshape(3, 3), ph[keep], radii[keep]),
-        (g / np.linalg.norm(g)).ravel(),
-        jac=lambda v: _jacobian(v.reshape(3, 3), ph[keep]),
-        method="lm",
-        xtol=1e-10,
-    )
-    g = fit.x.reshape(3, 3)
-    rms = float(np.sqrt(np.mean(fit.fun**2)))
+    g, fun = refine_fit(g, ph[keep], radii[keep])
+    rms = float(np.sqrt(np.mean(fun**2)))
     if rms > max_rms:
         raise TargetNotFound(
             f"no archery face in the image: the ring outlines miss concentric circles by "
