@@ -120,6 +120,43 @@ def test_a_coloured_nock_is_not_a_tip():
     np.testing.assert_allclose(tips[0].centre, [-0.09, 0.0], atol=0.001)
 
 
+@pytest.mark.parametrize(("seed", "hit"), [(0, [0.1, -0.15]), (3, [-0.05, -0.4])])
+def test_a_tip_a_few_pixels_across_keeps_its_area(seed, hit):
+    """A 3 cm tip on a 122 cm face, 6 pixels across: the pieces that survive the opening are
+    kept whole and the hull is of the pixels' squares, so its area is not lost to its rim
+    (with the opened pieces' centres it measured under half the tip's area: no tip)."""
+    camera = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=400, **SMALL)
+    scene = Scene(distance=10.0, face_diameter=1.22, paper_size=1.3, boss_size=1.5)
+    shot = render(hit, scene=scene, camera=camera, seed=seed)
+    found = detect(shot.image, config=DetectorConfig(face_diameter=1.22))
+    assert found.reliable and _error(found, hit) < 0.005 and found.tip_area_ratio > 0.45
+
+
+def test_a_round_enough_nock_is_too_narrow_for_a_tip():
+    """A nock seen obliquely, 2.8 × 1.8 cm on the plane (parallax-magnified): round enough and
+    half a tip's area, but narrower than a 3 cm tip hidden in part can be (the width rule)."""
+    from archer.vision.arrows import find_blobs
+    from archer.vision.render import TIP
+
+    classes = np.zeros((200, 300), np.uint8)
+    cv2.circle(classes, (60, 100), 15, TIP, -1)  # 1 px = 1 mm: the 3 cm tip
+    cv2.ellipse(classes, (200, 100), (14, 9), 30.0, 0.0, 360.0, TIP, -1)
+    g_m = np.array([[0.001, 0, -0.15], [0, -0.001, 0.1], [0, 0, 1.0]])
+    config = DetectorConfig()
+    blobs = find_blobs(classes, np.zeros(2), g_m, 0.03, 1.0)
+    nock = next(b for b in blobs if b.centre[0] > 0)
+    assert nock.area_ratio > 0.45 and nock.roundness > 0.6  # area and roundness pass
+    assert nock.width < 0.02 and nock.pixel == pytest.approx(0.001)
+    tips = [
+        b
+        for b in blobs
+        if b.is_tip(
+            config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
+        )
+    ]
+    assert len(tips) == 1 and tips[0].width == pytest.approx(0.031, abs=0.0015)
+
+
 def test_too_small_for_the_tip_and_too_blurred_for_the_rings_say_which():
     far = Camera(position=(6.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=270, **SMALL)
     shot = render(

@@ -33,16 +33,32 @@ class Blob:
         area_ratio: hull area on the plane over the tip disc's area.
         roundness: minor over major axis of the hull on the plane (1: a disc).
         pixels: its contour points in the photo.
+        width: the hull's least width on the plane, metres (4 √λ_min of its area moments: a
+            disc's diameter).
+        pixel: the side of one pixel on the plane there, metres.
     """
 
     centre: Array
     area_ratio: float
     roundness: float
     pixels: Array
+    width: float = np.inf
+    pixel: float = 0.0
 
-    def is_tip(self, area_range: tuple[float, float], min_roundness: float) -> bool:
-        """Whether the blob has a flat tip's size and shape on the plane."""
-        return area_range[0] <= self.area_ratio <= area_range[1] and self.roundness >= min_roundness
+    def is_tip(
+        self,
+        area_range: tuple[float, float],
+        min_roundness: float,
+        min_width: float = 0.0,
+    ) -> bool:
+        """Whether the blob has a flat tip's size and shape on the plane: its area, its
+        roundness, and a width of at least ``min_width`` metres less one pixel (the rim of
+        mixed colour lost to the classes)."""
+        return (
+            area_range[0] <= self.area_ratio <= area_range[1]
+            and self.roundness >= min_roundness
+            and self.width >= min_width - self.pixel
+        )
 
 
 def _polygon(points: Array) -> tuple[float, Array]:
@@ -57,12 +73,48 @@ def _polygon(points: Array) -> tuple[float, Array]:
     return float(abs(area)), cxy
 
 
+def _width(points: Array) -> float:
+    """Least width of a simple polygon: 4 √λ_min of its area's second central moments per unit
+    area (a disc's diameter, an ellipse's minor axis)."""
+    x, y = points.T
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2
+    if abs(area) < 1e-15:
+        return 0.0
+    cx, cy = ((x + xn) * cross).sum() / (6 * area), ((y + yn) * cross).sum() / (6 * area)
+    ixx = ((x * x + x * xn + xn * xn) * cross).sum() / (12 * area) - cx * cx
+    iyy = ((y * y + y * yn + yn * yn) * cross).sum() / (12 * area) - cy * cy
+    ixy = ((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * cross).sum() / (24 * area) - cx * cy
+    return float(4 * np.sqrt(max(np.linalg.eigvalsh([[ixx, ixy], [ixy, iyy]])[0], 0.0)))
+
+
 def _roundness(points: Array) -> float:
     """Ratio of the principal axes' spreads of a polygon's vertices (1 for a disc)."""
     if len(points) < 3:
         return 0.0
     ev = np.linalg.eigvalsh(np.cov((points - points.mean(axis=0)).T))
     return float(np.sqrt(max(ev[0], 0.0) / max(ev[1], 1e-30)))
+
+
+# A pixel is a unit square: the hull of the squares, not of their centres, has the blob's area
+# (the centres' hull of a disc d pixels across spans only d − 1) [ours].
+PIXEL_CORNERS = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+
+
+def _despeckle(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """The pieces (8-connected) of ``mask`` that survive an opening by a 3×3 cross, whole.
+
+    The opening removes specks and one-pixel lines; keeping the surviving pieces whole (not
+    eroded) keeps a small tip's area, a few pixels across, from shrinking by its rim [ours].
+    """
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # symmetric: no shift
+    opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross)
+    _, labels = cv2.connectedComponents(mask, connectivity=8)
+    kept = np.zeros(int(labels.max()) + 1, np.uint8)
+    kept[labels[opened > 0]] = 1
+    kept[0] = 0
+    return kept[labels]
 
 
 def find_blobs(
@@ -80,10 +132,9 @@ def find_blobs(
     it in two). With ``new`` (a mask of the region: where the photo changed since the previous
     one), only blobs mostly on changed pixels are kept.
     """
-    mask = (classes == TIP).astype(np.uint8)
-    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # symmetric: no shift
-    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross), np.uint8)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    contours, _ = cv2.findContours(
+        _despeckle((classes == TIP).astype(np.uint8)), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
+    )
     groups: list[tuple[Array, Array]] = []  # (plane centre, image points)
     for contour in contours:
         pts = contour[:, 0, :].astype(float)
@@ -104,13 +155,15 @@ def find_blobs(
     disc = np.pi * (tip_diameter / 2) ** 2
     blobs = []
     for _, pts in groups:
-        hull = cv2.convexHull(pts.astype(np.float32))[:, 0, :].astype(float)
+        squares = (pts[:, None, :] + PIXEL_CORNERS[None]).reshape(-1, 2)
+        hull = cv2.convexHull(squares.astype(np.float32))[:, 0, :].astype(float)
         if len(hull) < 3:
             continue
         plane = to_plane(g_m, hull)
         area, centre = _polygon(plane)
+        pixel = float(np.sqrt(area / max(_polygon(hull)[0], 1e-9)))
         if np.hypot(*centre) <= search_radius:
-            blobs.append(Blob(centre, area / disc, _roundness(plane), pts))
+            blobs.append(Blob(centre, area / disc, _roundness(plane), pts, _width(plane), pixel))
     return blobs
 
 

@@ -78,6 +78,10 @@ class DetectorConfig:
         tip_roundness: least minor/major axis ratio of a tip blob on the plane [ours: a disc
             seen through the fitted perspective is round; a nock is a cylinder twice as long as
             wide].
+        tip_width: least width of a tip blob on the plane, relative to the tip's diameter, less
+            one pixel [ours: a 3 cm tip's hull keeps ≥ 0.75 of its width when the shaft hides
+            part of it; a nock, at most 1.3 shaft diameters (≤ 1.2 cm) wide and magnified by
+            parallax at most 1.6× (a 0.7 m arrow, the camera 1.8 m away), stays below 0.65].
         min_tip_px: least tip diameter in pixels for a photo to show the tip.
         roll_deg: the camera's roll if known (the user or the camera mount), degrees; ``None``:
             measure it from the scene, or assume a level camera.
@@ -91,6 +95,7 @@ class DetectorConfig:
     max_ring_rms: float = 0.02
     tip_area_range: tuple[float, float] = (0.45, 2.0)
     tip_roundness: float = 0.6
+    tip_width: float = 0.75
     min_tip_px: float = 4.0
     roll_deg: float | None = None
     low_confidence: float = 0.5
@@ -108,6 +113,8 @@ class DetectorConfig:
             raise ValueError(f"tip_area_range must satisfy 0 < low < 1 < high, got {(lo, hi)}")
         if not 0 <= self.tip_roundness < 1:
             raise ValueError(f"tip_roundness must lie in [0, 1), got {self.tip_roundness}")
+        if not 0 <= self.tip_width < 1:
+            raise ValueError(f"tip_width must lie in [0, 1), got {self.tip_width}")
         positive(self.min_tip_px, "min_tip_px")
         if self.roll_deg is not None:
             finite_array(self.roll_deg, "roll_deg")
@@ -402,7 +409,13 @@ def detect(
     blobs = find_blobs(
         face.classes, np.array([x0, y0], float), g_m, config.tip_diameter, search, new
     )
-    tips = [b for b in blobs if b.is_tip(config.tip_area_range, config.tip_roundness)]
+    tips = [
+        b
+        for b in blobs
+        if b.is_tip(
+            config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
+        )
+    ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
@@ -545,8 +558,8 @@ def _no_tip(blobs: list[Blob], search: float) -> None:
         largest = max(blobs, key=lambda b: b.area_ratio)
         raise ArrowNotFound(
             f"{where}: {len(blobs)} tip-coloured blob(s), none a tip's size and shape (largest "
-            f"{largest.area_ratio:.2f}× the tip's area, roundness {largest.roundness:.2f}; a "
-            f"coloured nock is not the hit)"
+            f"{largest.area_ratio:.2f}× the tip's area, roundness {largest.roundness:.2f}, "
+            f"{100 * largest.width:.1f} cm wide; a coloured nock is not the hit)"
         )
     raise ArrowNotFound(where)
 
