@@ -11,10 +11,11 @@ told only the face's diameter (and given the previous photo where an older arrow
 *answer* is a detection at confidence ≥ 0.5; a *confidently wrong* answer is one more than 5 cm
 off. Part 2 bins the confidence of every detection against the fraction within 2 cm (the
 calibration curve; ``--figure`` writes it). Part 3 times :func:`detect` alone on decoded arrays
-at 640×480 and 1280×960. Part 4 measures the peak memory (``tracemalloc``) of sampling the
-calibration pixels from 4, 8 and 16 photos. Part 5 runs ``--sessions`` ARCHER sessions (stop at the
-first measured hit within 5 cm, at most 60 shots) with simulator feedback and through the camera
-(``run_camera_session``, 1280×960 photos with the typical set's imaging conditions).
+at 640×480 and 1280×960. Part 4 measures the peak resident memory of ``archer vision
+calibrate`` on 4, 16 and 64 rendered photos, each in its own process (``--calibration``).
+Part 5 runs ``--sessions`` ARCHER sessions (stop at the first measured hit within 5 cm, at most
+60 shots) with simulator feedback and through the camera (``run_camera_session``, 1280×960
+photos with the typical set's imaging conditions).
 """
 
 from __future__ import annotations
@@ -22,10 +23,12 @@ from __future__ import annotations
 import argparse
 import itertools
 import os
+import subprocess
+import sys
+import tempfile
 import time
-import tracemalloc
 import zlib
-from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -33,8 +36,7 @@ from joblib import Parallel, delayed
 from archer import ARCHER, ArcheryTask, run_session
 from archer.runs.camera import run_camera_session
 from archer.vision import DetectorConfig, VisionError, detect
-from archer.vision.colour import training_pixels
-from archer.vision.scenes import SET_NAMES, SETS, make_sample, random_rendering
+from archer.vision.scenes import SET_NAMES, SETS, make_sample
 
 ROOT_SEED = 2026
 GOALS = {"clean": (95, 2), "typical": (90, 3), "hard": (60, 6), "real_arrow": (70, 8)}
@@ -151,23 +153,34 @@ def timing(n: int) -> None:
     print(f"\nload average after: {os.getloadavg()[0]:.2f}")
 
 
-def calibration_memory() -> None:
-    print("\n## Calibration memory: sampling labelled pixels from N photos (640×480)\n")
-    print("| photos | peak MiB |\n|---:|---:|")
-    for n in (4, 8, 16):
-        images, labels = itertools.tee(rendered(n))  # zip reads them in step: one photo held
-        tracemalloc.start()
-        training_pixels((p[0] for p in images), (p[1] for p in labels))
-        _, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
-        print(f"| {n} | {peak / 2**20:.1f} |")
-
-
-def rendered(n: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """Photos 0 … n − 1 and their labels, rendered on demand (nothing kept)."""
-    for i in range(n):
-        shot = random_rendering(np.random.SeedSequence(ROOT_SEED, spawn_key=(i,)))
-        yield shot.image, shot.labels
+def calibration_memory(counts: list[int]) -> None:
+    """Peak resident memory of ``archer vision calibrate`` on the first N of max(counts) photos
+    rendered by ``archer vision render`` (each run a fresh process, its own peak from
+    ``os.wait4``)."""
+    print("\n## Calibration memory: `archer vision calibrate` on N photos (640×480)\n")
+    print(f"load average before: {os.getloadavg()[0]:.2f} (1 min)\n")
+    print("| photos | peak RSS MiB | seconds |\n|---:|---:|---:|")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        run = [sys.executable, "-m", "archer", "vision"]
+        subprocess.run(
+            [*run, "render", str(folder), "--count", str(max(counts))],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
+        photos = sorted(str(p) for p in folder.glob("shot_*.jpg") if ".previous" not in p.name)
+        for n in counts:
+            start = time.perf_counter()
+            proc = subprocess.Popen(
+                [*run, "calibrate", *photos[:n], "--out", str(folder / "colours.json")],
+                stdout=subprocess.DEVNULL,
+            )
+            _, status, usage = os.wait4(proc.pid, 0)
+            if status != 0:
+                raise RuntimeError(f"archer vision calibrate on {n} photos failed ({status})")
+            seconds = time.perf_counter() - start
+            print(f"| {n} | {usage.ru_maxrss / 1024:.1f} | {seconds:.1f} |")  # KiB on Linux
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
 
 
 def one_session(seed: int) -> dict[str, object]:
@@ -220,6 +233,9 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--figure", default=None, help="write the calibration curve here")
     parser.add_argument("--sets", default=",".join(SET_NAMES))
+    parser.add_argument(
+        "--calibration", default="4,16,64", help="photo counts for the memory row ('' skips)"
+    )
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()} on {os.cpu_count()} cores")
     names = args.sets.split(",")
@@ -231,7 +247,8 @@ def main() -> None:
         calibration_curve(rows, args.figure)
     if args.timed:
         timing(args.timed)
-        calibration_memory()
+    if args.calibration:
+        calibration_memory([int(n) for n in args.calibration.split(",")])
     if args.sessions:
         sessions(args.sessions, args.jobs)
 
