@@ -101,3 +101,15 @@ def test_pan_and_tilt_turn_the_camera_left_and_up():
     assert panned.project(centre)[0] > u0 + 50  # turned left: the face moves right in the image
     assert tilted.project(centre)[1] > v0 + 50  # pitched up: the face moves down
     assert abs(base.rotation()[0, 2]) < 1e-12  # level: the image's x axis is horizontal
+
+
+def test_a_set_draws_another_camera_when_one_sees_past_the_plane():
+    """Photo 77 of the hard set: its first camera (45° oblique, a wide view) sees past the
+    target plane; the set aims a new one instead of failing."""
+    import zlib
+
+    from archer.vision.scenes import SETS, make_sample
+
+    key = np.random.SeedSequence(2026, spawn_key=(zlib.crc32(b"hard"), 77))
+    shot = make_sample(SETS["hard"], key, (160, 120))
+    assert shot.image.shape == (120, 160, 3) and np.isfinite(shot.hit).all()

@@ -68,6 +68,10 @@ ARROW_STYLES = ("tip", "nock", "plain")
 _BOSS, _WALL, _LINE_DARK, _LINE_LIGHT, _PAPER, _GRASS, _PIN, _HOLE, _MARK_K, _MARK_W = range(7, 17)
 
 
+class OffPlaneView(ValueError):
+    """Part of the image would see past the target plane (the camera is aimed too far off it)."""
+
+
 @dataclass(frozen=True)
 class Arrow:
     """How an arrow looks (metres, sRGB 0–255).
@@ -576,7 +580,7 @@ def _render_plane(
     inv = np.linalg.inv(plane_to_image).astype(np.float32)
     den = inv[2, 0] * uu + inv[2, 1] * vv + inv[2, 2]
     if np.any(den <= 0):  # den = 1/depth of the plane point seen by the pixel
-        raise ValueError("part of the image does not see the target plane; aim the camera at it")
+        raise OffPlaneView("part of the image does not see the target plane; aim the camera at it")
     lat = (inv[0, 0] * uu + inv[0, 1] * vv + inv[0, 2]) / den
     ver = (inv[1, 0] * uu + inv[1, 1] * vv + inv[1, 2]) / den
     radius = np.hypot(lat, ver)

@@ -26,6 +26,7 @@ from archer.vision.render import (
     Arrow,
     Camera,
     Conditions,
+    OffPlaneView,
     Rendering,
     Scene,
     render,
@@ -382,6 +383,9 @@ def _shaft_direction(rng: np.random.Generator) -> Array:
     return np.array([np.cos(angle), np.sin(angle) * np.cos(turn), np.sin(angle) * np.sin(turn)])
 
 
+MAX_CAMERA_DRAWS = 20
+
+
 def make_sample(spec: SetSpec, seed: SeedLike, size: tuple[int, int] = (640, 480)) -> Sample:
     """One photo drawn from ``spec`` (and its previous photo when a second arrow is in it)."""
     rng = as_rng(seed)
@@ -400,15 +404,22 @@ def make_sample(spec: SetSpec, seed: SeedLike, size: tuple[int, int] = (640, 480
         dirs.insert(0, _shaft_direction(rng))
     texture = int(rng.integers(2**31))
     conditions = _conditions(rng, spec)
-    shot = render(
-        np.array(hits),
-        scene=scene,
-        camera=camera,
-        conditions=conditions,
-        arrow_directions=np.array(dirs),
-        seed=rng,
-        texture_seed=texture,
-    )
+    for _ in range(MAX_CAMERA_DRAWS):
+        try:
+            shot = render(
+                np.array(hits),
+                scene=scene,
+                camera=camera,
+                conditions=conditions,
+                arrow_directions=np.array(dirs),
+                seed=rng,
+                texture_seed=texture,
+            )
+            break
+        except OffPlaneView:  # a wide, oblique view sees past the plane: aim the camera anew
+            camera = _camera(rng, spec, scene, size)
+    else:
+        raise OffPlaneView(f"no camera of {MAX_CAMERA_DRAWS} drawn sees only the target plane")
     previous = None
     if len(hits) > 1:
         previous = render(
