@@ -154,3 +154,14 @@ def test_forgetting_on_a_steep_problem_stays_finite_and_quiet():
         warnings.simplefilter("error")
         result = run_session(task, learner, 120)
     assert np.all(np.isfinite(result.thetas)) and np.all(np.isfinite(learner.radius))
+
+
+def test_the_rounding_of_a_noise_free_task_is_not_taken_for_noise():
+    """Fails if any σ̂² > 0 opens the detector: a converged noise-free archery session's misses
+    wobble at the rounding of its arithmetic, which is no evidence of a change."""
+    from archer.tasks.archery import ArcheryTask
+
+    for seed in range(12):
+        learner = RobustARCHER([4.0, 0.3, 2.2], seed=seed)
+        run_session(ArcheryTask(), learner, 60)
+        assert "changes_detected" not in learner.counters, seed

@@ -39,8 +39,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
    make a map, the old trials' J is kept, corrected by the least change that fits the new
    ones); on a stationary system nothing is. The detector runs only where a change can be
-   told from curvature: once the learner has seen noise (σ̂² > 0; a drift shows as misses that
-   do not shrink with the step, too), or on trials that came from another session
+   told from curvature: once the learner has seen noise (σ̂ above 10⁻⁸ of the largest miss,
+   not rounding; a drift shows as misses that do not shrink with the step, too), or on trials
+   that came from another session
    (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
    converging trials drift with the curvature alone, and the detector would take that for a
    change.
@@ -68,6 +69,7 @@ _TIE = 1e-9  # relative tolerance of every comparison of lengths, so that ties s
 _BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts as blind [ours]
 _STEP_MEMORY = 500  # the most recent step predictions the noise is read from [ours]: a state
 # that stays small in a session of thousands of trials, and a noise that may change over one
+_NOISE_FLOOR = 1e-8  # noise below this fraction of the largest miss is rounding [ours]
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
@@ -503,13 +505,21 @@ class RobustARCHER(Learner):
             return 0
         key = ("memory", 0, self.n_told)
         if key not in self._fits:
-            if self.sigma2 > 0 or self.n_prior > 0:
+            if self._noisy() or self.n_prior > 0:
                 x, feedback = self._arrays()
                 self._store(key, stale_trials(x, feedback, self.config.change_alpha))
             else:  # 9. no evidence that tells a change from curvature: nothing more forgotten
                 self._store(key, self.forgotten)
         start: int = self._fits[key]
         return start
+
+    def _noisy(self) -> bool:
+        """Whether the noise seen is more than rounding: σ̂ above 10⁻⁸ of the largest miss
+        told (item 9; a noise-free system's misses still wobble at the rounding of its
+        arithmetic)."""
+        if self.sigma2 == 0 or not self._distances:
+            return False
+        return bool(self.sigma2 > (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
 
     def _curvature(self) -> float:
         """ĉ², the curvature term of the prediction errors: the median of (e² − σ̂²)⁺ / g⁴ over
