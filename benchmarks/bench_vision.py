@@ -21,6 +21,7 @@ photos with the typical set's imaging conditions).
 from __future__ import annotations
 
 import argparse
+import importlib
 import itertools
 import os
 import subprocess
@@ -28,6 +29,7 @@ import sys
 import tempfile
 import time
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -134,23 +136,53 @@ def calibration_curve(rows: list[dict[str, object]], figure: str | None) -> None
         print(f"\nwrote {figure}")
 
 
-def timing(n: int) -> None:
+def timing(n: int, compare: str | None = None, rounds: int = 1) -> None:
+    """Median and p95 time of :func:`detect` on ``n`` typical photos per size; with ``compare``
+    (the ``src`` folder of another checkout) its ``detect`` is timed too, the two taking turns
+    on the same photos for ``rounds`` rounds each, so both see the same load."""
     print(f"\n## Detection time ({n} typical photos per size, one process)\n")
     print(f"load average before: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores\n")
-    print("| size | median ms | p95 ms |\n|---|---:|---:|")
+    detectors = {"this checkout": (detect, VisionError)}
+    if compare:
+        detectors[compare] = other_detect(compare)
+    print("| detector | size | median ms | p95 ms |\n|---|---|---:|---:|")
     for size in ((640, 480), (1280, 960)):
         shots = [sample("typical", i, size) for i in range(n)]
-        times = []
-        for shot in shots:
-            config = DetectorConfig(face_diameter=shot.face_diameter)
-            start = time.perf_counter()
-            try:
-                detect(shot.image, config=config)
-            except VisionError:
-                pass
-            times.append(1000 * (time.perf_counter() - start))
-        print(f"| {size[0]}×{size[1]} | {np.median(times):.1f} | {np.percentile(times, 95):.1f} |")
+        times: dict[str, list[float]] = {name: [] for name in detectors}
+        refusals = tuple(error for _, error in detectors.values())
+        for k, shot in itertools.product(range(rounds + 1), shots):  # round 0 warms up
+            order = list(detectors.items())[:: 1 if k % 2 else -1]
+            for name, (run, _) in order:
+                config = DetectorConfig(face_diameter=shot.face_diameter)
+                start = time.perf_counter()
+                try:
+                    run(shot.image, config=config)
+                except refusals:  # a lazily imported error may be the other checkout's
+                    pass
+                if k:
+                    times[name].append(1000 * (time.perf_counter() - start))
+        for name, t in times.items():
+            row = f"{np.median(t):.1f} | {np.percentile(t, 95):.1f}"
+            print(f"| {name} | {size[0]}×{size[1]} | {row} |")
     print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+
+
+def other_detect(src: str) -> tuple[Callable[..., object], type[Exception]]:
+    """``detect`` and ``VisionError`` of the ``archer`` package under ``src``, imported beside
+    this one (its modules under their own names, then this checkout's put back)."""
+    mine = {k: v for k, v in sys.modules.items() if k == "archer" or k.startswith("archer.")}
+    for k in mine:
+        del sys.modules[k]
+    sys.path.insert(0, src)
+    try:
+        other = importlib.import_module("archer.vision")
+        errors = importlib.import_module("archer.vision.errors")
+        for k in [k for k in sys.modules if k == "archer" or k.startswith("archer.")]:
+            sys.modules[f"_compared.{k}"] = sys.modules.pop(k)
+    finally:
+        sys.path.remove(src)
+        sys.modules.update(mine)
+    return other.detect, errors.VisionError
 
 
 def calibration_memory(counts: list[int]) -> None:
@@ -232,6 +264,8 @@ def main() -> None:
     parser.add_argument("--sessions", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--figure", default=None, help="write the calibration curve here")
+    parser.add_argument("--compare", default=None, help="time this src folder's detect too")
+    parser.add_argument("--rounds", type=int, default=1, help="timing rounds per detector")
     parser.add_argument("--sets", default=",".join(SET_NAMES))
     parser.add_argument(
         "--calibration", default="4,16,64", help="photo counts for the memory row ('' skips)"
@@ -246,7 +280,7 @@ def main() -> None:
         accuracy(rows)
         calibration_curve(rows, args.figure)
     if args.timed:
-        timing(args.timed)
+        timing(args.timed, args.compare, args.rounds)
     if args.calibration:
         calibration_memory([int(n) for n in args.calibration.split(",")])
     if args.sessions:
