@@ -130,8 +130,9 @@ def test_a_journal_of_format_2_is_refused_then_upgraded_to_the_same_session(tmp_
         assert [t.trial for t in s.trials] == list(range(1, 8)) and s.trials[0].recorded_at == "r1"
 
 
-def _format_2(path, trials):
-    """A journal as the second format wrote it: a row of JSON text per trial."""
+def _old_journal(conn, version, trials_columns):
+    """The tables and rows every older format shares (format ``version``, a ``trials`` table of
+    ``trials_columns``); the learner of its session, before its first ask."""
     learner = make_learner("archer", [4.0, 0.3, 2.2], seed=3)
     config = {
         "learner": "archer",
@@ -141,16 +142,26 @@ def _format_2(path, trials):
         "seed": 3,
         "options": learner.state_dict()["config"],
     }
+    conn.executescript(
+        "CREATE TABLE archer_format (name TEXT NOT NULL, version INTEGER NOT NULL);"
+        "CREATE TABLE session (id INTEGER PRIMARY KEY, config TEXT, created_at TEXT);"
+        f"CREATE TABLE trials ({trials_columns});"
+    )
+    conn.execute("INSERT INTO archer_format VALUES ('archer-session', ?)", (version,))
+    conn.execute("INSERT INTO session VALUES (1, ?, 't')", (json.dumps(config),))
+    return learner
+
+
+def _format_2(path, trials):
+    """A journal as the second format wrote it: a row of JSON text per trial."""
     conn = sqlite3.connect(path)
     with conn:
-        conn.executescript(
-            "CREATE TABLE archer_format (name TEXT NOT NULL, version INTEGER NOT NULL);"
-            "CREATE TABLE session (id INTEGER PRIMARY KEY, config TEXT, created_at TEXT);"
-            "CREATE TABLE trials (trial INTEGER PRIMARY KEY, theta TEXT NOT NULL, state TEXT, "
-            "digest TEXT, proposed_at TEXT NOT NULL, feedback TEXT, recorded_at TEXT);"
+        learner = _old_journal(
+            conn,
+            2,
+            "trial INTEGER PRIMARY KEY, theta TEXT NOT NULL, state TEXT, digest TEXT, "
+            "proposed_at TEXT NOT NULL, feedback TEXT, recorded_at TEXT",
         )
-        conn.execute("INSERT INTO archer_format VALUES ('archer-session', 2)")
-        conn.execute("INSERT INTO session VALUES (1, ?, 't')", (json.dumps(config),))
         for n in range(1, trials + 1):
             theta = learner.ask()
             fb = shoot(theta)
@@ -169,25 +180,14 @@ def _format_2(path, trials):
 
 def _format_1(path, trials):
     """A journal as the first release wrote it: a full learner state on every row."""
-    learner = make_learner("archer", [4.0, 0.3, 2.2], seed=3)
-    config = {
-        "learner": "archer",
-        "learner_class": "archer.learners.archer:ARCHER",
-        "theta0": [4.0, 0.3, 2.2],
-        "target": None,
-        "seed": 3,
-        "options": learner.state_dict()["config"],
-    }
     conn = sqlite3.connect(path)
     with conn:
-        conn.executescript(
-            "CREATE TABLE archer_format (name TEXT NOT NULL, version INTEGER NOT NULL);"
-            "CREATE TABLE session (id INTEGER PRIMARY KEY, config TEXT, created_at TEXT);"
-            "CREATE TABLE trials (trial INTEGER PRIMARY KEY, theta TEXT NOT NULL, state TEXT "
-            "NOT NULL, proposed_at TEXT NOT NULL, feedback TEXT, recorded_at TEXT);"
+        learner = _old_journal(
+            conn,
+            1,
+            "trial INTEGER PRIMARY KEY, theta TEXT NOT NULL, state TEXT NOT NULL, "
+            "proposed_at TEXT NOT NULL, feedback TEXT, recorded_at TEXT",
         )
-        conn.execute("INSERT INTO archer_format VALUES ('archer-session', 1)")
-        conn.execute("INSERT INTO session VALUES (1, ?, 't')", (json.dumps(config),))
         for n in range(1, trials + 2):
             theta = learner.ask()
             fb = shoot(theta) if n <= trials else None
