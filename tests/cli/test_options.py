@@ -134,18 +134,14 @@ def test_a_config_built_directly_refuses_text_and_wrong_types(config_cls):
     import typing
 
     hints = typing.get_type_hints(config_cls)
-    checked = 0
     for field in dataclasses.fields(config_cls):
         kind = hints[field.name]
         if kind in (bool, int, float):
             text = {bool: "false", int: "3", float: "0.5"}[kind]
             with pytest.raises(TypeError, match=f"{config_cls.__name__}.{field.name} must be"):
                 config_cls(**{field.name: text})
-            checked += 1
         if kind is bool:
             with pytest.raises(TypeError, match="must be a boolean"):
                 config_cls(**{field.name: 1})
     default = config_cls()
     assert config_cls(**dataclasses.asdict(default)) == default
-    if not dataclasses.fields(config_cls):
-        assert checked == 0

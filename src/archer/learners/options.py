@@ -51,10 +51,7 @@ def make_config(config_cls: type[C], options: Mapping[str, Any]) -> C:
         raise TypeError(
             f"{config_cls.__name__} has no field {unknown[0]!r}; valid fields: {', '.join(fields)}"
         )
-    try:
-        hints = typing.get_type_hints(config_cls)
-    except Exception:  # an annotation that cannot be resolved: no conversion, as given
-        hints = {}
+    hints = _hints(config_cls)
     values = {
         key: convert(value, hints.get(key, Any), f"{config_cls.__name__}.{key}")
         for key, value in options.items()
@@ -71,10 +68,7 @@ def check_fields(config: Any) -> None:
         TypeError: a value of the wrong type, naming the field, the value and the type.
     """
     cls = type(config)
-    try:
-        hints = typing.get_type_hints(cls)
-    except Exception:  # an annotation that cannot be resolved: nothing to check against
-        return
+    hints = _hints(cls)
     for field in dataclasses.fields(config):
         kind, value = hints.get(field.name, Any), getattr(config, field.name)
         name = f"{cls.__name__}.{field.name}"
@@ -84,6 +78,20 @@ def check_fields(config: Any) -> None:
                 "converted only by make_config (and --option, TOML)"
             )
         object.__setattr__(config, field.name, convert(value, kind, name))
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    """The resolved field annotations of ``cls`` (empty where one cannot be resolved: its
+    values are then taken as given); resolved once per class."""
+    if cls not in _HINTS:
+        try:
+            _HINTS[cls] = typing.get_type_hints(cls)
+        except Exception:
+            _HINTS[cls] = {}
+    return _HINTS[cls]
 
 
 def _holds_text(value: Any) -> bool:
