@@ -169,7 +169,7 @@ class Session:
             seed = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
             raise TypeError(f"seed must be a non-negative int or None, got {seed!r}")
-        old = _Trials.empty(0) if prior is None else _prior_trials(prior, theta0, target)
+        old = _Trials.empty() if prior is None else _prior_trials(prior, theta0, target)
         if old.n:
             kind, fixed = (learner, {}) if isinstance(learner, type) else _registered(learner)
             built = kind.from_history(
@@ -627,8 +627,9 @@ class _Trials(NamedTuple):
     last: _Block | None
 
     @classmethod
-    def empty(cls, d: int) -> _Trials:
-        return cls(np.empty((0, d)), np.empty((0, 0)), None)
+    def empty(cls) -> _Trials:
+        """No trials (a session without prior trials)."""
+        return cls(np.empty((0, 0)), np.empty((0, 0)), None)
 
     @property
     def n(self) -> int:
