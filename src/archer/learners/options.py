@@ -9,7 +9,9 @@ it expects:
   not ``1``), since ``bool("false")`` is true;
 - ``int``: an integer (not a bool), or the text of one;
 - ``float``: an integer or a float (not a bool), or the text of a number;
-- ``X | None``: ``None`` or the text ``none`` / ``null``, else as ``X``;
+- ``X | None``: ``None`` or the text ``none`` / ``null``, else as ``X``; ``X | Y``: as the
+  first of them that takes the value (``float | tuple[float, ...]``: ``30`` is a number,
+  ``-inf,0`` a tuple), else as it is, for the config's own checks;
 - ``tuple[X, ...]`` / ``tuple[X, Y]``: a list or tuple (or comma-separated text) of such values;
 - ``str``: a string; any other annotation: the value as it is.
 
@@ -119,9 +121,12 @@ def convert(value: Any, kind: Any, name: str) -> Any:
             if type(None) in args:
                 return None
         rest = [a for a in args if a is not type(None)]
-        if len(rest) == 1:
-            return convert(value, rest[0], name)
-        return value
+        for kind in rest:  # the first alternative that takes the value
+            try:
+                return convert(value, kind, name)
+            except TypeError:
+                continue
+        return value  # none does: the config's own checks name what is wrong with it
     if origin is tuple:
         return _tuple(value, args, name)
     if kind is bool:

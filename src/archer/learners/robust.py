@@ -27,7 +27,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    falling to rounding.
 5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step
    (the most recent 500 steps), over the many step lengths of a session: noise is the part
-   that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0.
+   that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0, and a σ̂
+   of at most 10⁻⁸ of the largest miss told is rounding, not noise (σ̂² = 0): a noise-free
+   system's misses still wobble at the rounding of its arithmetic.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`).
@@ -39,12 +41,18 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
    make a map, the old trials' J is kept, corrected by the least change that fits the new
    ones); on a stationary system nothing is. The detector runs only where a change can be
-   told from curvature: once the learner has seen noise (σ̂ above 10⁻⁸ of the largest miss,
-   not rounding; a drift shows as misses that do not shrink with the step, too), or on trials
-   that came from another session
+   told from curvature: once the learner has seen noise (σ̂² > 0; a drift shows as misses
+   that do not shrink with the step, too), or on trials that came from another session
    (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
    converging trials drift with the curvature alone, and the detector would take that for a
    change.
+10. **Bounds** (``lower``, ``upper``; none by default): a joint limit, a bow's top speed.
+    Every proposal lies within them. A step that would leave the box is
+    :func:`bounded_step`'s: the components it would take out stay at their bounds and the
+    others step on. A probe turns each component that would leave it the other way (then
+    clipped, where the box has no room). A trust region that keeps growing down a slope that
+    falls only slowly (a faster arrow flies flatter, so the miss falls towards a limit as the
+    speed grows) stops at the bound.
 
 Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``resolution_cuts``,
 ``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
@@ -203,6 +211,45 @@ def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
     return (coef * (radius / length)) @ vt, True
 
 
+def bounded_step(residual: Array, jac: Array, radius: float, lower: Array, upper: Array) -> Array:
+    """:func:`lm_step` within the box ``lower ≤ δ ≤ upper`` (the bounds on θ, from the centre).
+
+    An active-set rule: take the Levenberg–Marquardt step of the free components; fix every
+    component it takes out of the box at its bound, and solve again for the rest from there
+    (the residual moved by the fixed part, in what is left of the radius), at most d times.
+    The result is compared with the first step cut where it meets the box, t δ (t ≤ 1): along
+    that line the model's ‖F + J t δ‖ is convex and no larger at t = 1 than at 0, so the cut
+    step never predicts a larger miss than standing still; the better of the two is taken.
+    Without bounds (or with a step inside them) this is :func:`lm_step`'s step.
+    """
+    free = np.ones(jac.shape[1], dtype=bool)
+    step = np.zeros(jac.shape[1])
+    first: Array | None = None
+    while free.any():
+        step[free] = 0.0
+        left = radius**2 - float(step @ step)
+        if left <= 0:
+            break
+        fixed = residual + jac[:, ~free] @ step[~free]
+        step[free] = lm_step(fixed, jac[:, free], float(np.sqrt(left)))[0]
+        first = step.copy() if first is None else first
+        out = free & ((step < lower) | (step > upper))
+        if not out.any():
+            break
+        step[out] = np.clip(step[out], lower[out], upper[out])
+        free &= ~out
+    if first is None or np.array_equal(first, step):
+        return step
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(first > 0, upper / first, np.where(first < 0, lower / first, np.inf))
+    cut = float(np.clip(np.min(room), 0.0, 1.0)) * first
+    better: Array = min(
+        (np.clip(step, lower, upper), np.clip(cut, lower, upper)),
+        key=lambda d: float(_norm(residual + jac @ d)),
+    )
+    return better
+
+
 def _norm(v: Array) -> float:
     """‖v‖ without overflow in the squares (inf only when an entry is)."""
     top = float(np.max(np.abs(v))) if v.size else 0.0
@@ -296,24 +343,33 @@ class RobustARCHERConfig:
             than a change of the system (:mod:`~archer.learners.forgetting`), which runs only
             on evidence that tells a change from curvature (module docstring, item 9);
             1e-3 [ours]; 0 never forgets.
+        lower, upper: bounds on θ, a number or one per component (``-inf`` / ``inf`` for a
+            side without one), or ``None`` for none: every θ the learner proposes lies in
+            ``lower ≤ θ ≤ upper`` (module docstring, item 10). θ₀ must lie within them.
     """
 
     scale: float | tuple[float, ...] | None = None
     change_alpha: float = 1e-3
+    lower: float | tuple[float, ...] | None = None
+    upper: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         check_fields(self)
         if not 0 <= self.change_alpha < 1:
             raise ValueError(f"change_alpha must be in [0, 1), got {self.change_alpha!r}")
-        if self.scale is None:
-            return
-        values = np.atleast_1d(np.asarray(self.scale, dtype=float))
-        if values.ndim != 1 or values.size == 0:
-            raise ValueError(f"scale must be a number or a vector, got {self.scale!r}")
-        if not np.all(np.isfinite(values)) or np.any(values <= 0):
-            raise ValueError(f"scale must be finite and positive, got {brief(values)}")
-        if not isinstance(self.scale, int | float):
-            object.__setattr__(self, "scale", tuple(float(v) for v in values))
+        for name in ("scale", "lower", "upper"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            values = np.atleast_1d(np.asarray(value, dtype=float))
+            if values.ndim != 1 or values.size == 0:
+                raise ValueError(f"{name} must be a number or a vector, got {value!r}")
+            if name == "scale" and (not np.all(np.isfinite(values)) or np.any(values <= 0)):
+                raise ValueError(f"scale must be finite and positive, got {brief(values)}")
+            if np.any(np.isnan(values)):
+                raise ValueError(f"{name} must not hold NaN, got {brief(values)}")
+            if not isinstance(value, int | float):
+                object.__setattr__(self, name, tuple(float(v) for v in values))
 
 
 class RobustARCHER(Learner):
@@ -332,6 +388,7 @@ class RobustARCHER(Learner):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.scale = self._scale()
+        self._lower, self._upper = self._bounds()  # in units of the scale, like x
         self.radius = _RADIUS0  # Δ, in units of the scale
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
@@ -354,6 +411,32 @@ class RobustARCHER(Learner):
             raise ValueError(f"scale has {np.size(scale)} components but theta0 has {d}")
         return np.broadcast_to(np.asarray(scale, dtype=float), (d,)).copy()
 
+    def _bounds(self) -> tuple[Array, Array]:
+        """The bounds on x = θ / s (±inf where there are none); θ₀ must lie within them."""
+        d = self.theta0.size
+        sides = []
+        for name, value, default in (
+            ("lower", self.config.lower, -np.inf),
+            ("upper", self.config.upper, np.inf),
+        ):
+            if value is not None and np.size(value) not in (1, d):
+                raise ValueError(f"{name} has {np.size(value)} components but theta0 has {d}")
+            side = default if value is None else np.asarray(value, dtype=float)
+            sides.append(np.broadcast_to(side, (d,)).copy())
+        lower, upper = sides
+        wrong = np.flatnonzero(lower >= upper)
+        if wrong.size:
+            i = int(wrong[0])
+            raise ValueError(f"lower[{i}] = {lower[i]:g} is not below upper[{i}] = {upper[i]:g}")
+        outside = np.flatnonzero((self.theta0 < lower) | (self.theta0 > upper))
+        if outside.size:
+            i = int(outside[0])
+            raise ValueError(
+                f"theta0[{i}] = {self.theta0[i]:g} lies outside the bounds "
+                f"[{lower[i]:g}, {upper[i]:g}]"
+            )
+        return lower / self.scale, upper / self.scale
+
     @property
     def recommendation(self) -> Array:
         """The θ the learner currently believes best (the model's centre), or θ₀."""
@@ -363,17 +446,24 @@ class RobustARCHER(Learner):
     def stationary(self) -> bool:
         """Whether the centre is a stationary point of ‖r − r_T‖² that misses the target.
 
-        True when the model's gradient Jᵀ F is below 10⁻⁴ ‖J‖ ‖F‖ (F = a − r_T at the centre,
-        scale-free; a J fitted at the rounding scale is good to about that): the remaining miss
-        is orthogonal to every change θ can make.
+        True when the gradient g = Jᵀ F is below 10⁻⁴ ‖J‖ ‖F‖ (F = a − r_T at the centre, J
+        the secant of the 5(d + 1) trials nearest it, :meth:`_wide_map`: a tangent fitted
+        from the last few trials, at the rounding scale, is good to 10⁻³ only; scale-free):
+        the remaining miss is orthogonal to every change θ can make. A component of g that
+        points out of the bounds at a centre on them counts as zero (the projected gradient).
         """
         if self._probes is None or self.n_told <= len(self._probes):
             return False
-        a, jac = self._fit(self.centre)
+        a = self._fit(self.centre)[0]
+        jac = self._wide_map(self.centre, self.n_told)
         assert self.target is not None
         residual = a - self.target
         size = np.linalg.norm(jac, 2) * np.linalg.norm(residual)
-        return bool(size > 0 and np.linalg.norm(jac.T @ residual) <= 1e-4 * size)
+        gradient = jac.T @ residual
+        x_c = self._x()[self.centre]
+        blocked = ((x_c <= self._lower) & (gradient > 0)) | ((x_c >= self._upper) & (gradient < 0))
+        gradient[blocked] = 0.0
+        return bool(size > 0 and np.linalg.norm(gradient) <= 1e-4 * size)
 
     # ------------------------------------------------------------------ ask
     def _propose(self) -> Array:
@@ -385,9 +475,9 @@ class RobustARCHER(Learner):
         asked = self.n_told + len(self._failures)
         if asked < warmup or self.n_told < 2:  # 1. the simplex around θ₀, halved per round
             rounds, vertex = divmod(asked, warmup)
-            if self._probes is None:  # the very first trial, before the feedback's size is known
-                return self._theta(self.theta0 / self.scale + 0.5**rounds * self._frame[:, 0])
-            return self._theta(self.theta0 / self.scale + 0.5**rounds * self._probes[vertex])
+            first = self._frame[:, 0] if self._probes is None else self._probes[vertex]
+            # (the very first trial comes before the feedback's size, and the simplex, is known)
+            return self._theta(self._probe(self.theta0 / self.scale, 0.5**rounds * first))
         x = self._x()
         x_c = x[self.centre]
         a, jac = self._fit(self.centre)  # 2. the fit
@@ -400,15 +490,17 @@ class RobustARCHER(Learner):
             direction = self._unexplored(self.radius, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(x_c + self.radius * direction)
+                return self._theta(self._probe(x_c, self.radius * direction))
         sv = np.linalg.svd(jac, compute_uv=False) if self.n_told == warmup else None
         if sv is not None and sv[-1] < _BLIND * sv[0]:  # 1. a nearly blind warm-up plane
             direction = self._unexplored(self.rho, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(x_c + self.rho * direction)
+                return self._theta(self._probe(x_c, self.rho * direction))
         while True:
-            step, _ = lm_step(residual, jac, self.radius)  # 3. the step
+            step = bounded_step(  # 3. the step
+                residual, jac, self.radius, self._lower - x_c, self._upper - x_c
+            )
             length = float(np.linalg.norm(step))
             after = residual + jac @ step
             closer = after @ after <= 0.01 * (residual @ residual)
@@ -419,10 +511,11 @@ class RobustARCHER(Learner):
             direction = self._unexplored(self.rho, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(x_c + self.rho * direction)
+                return self._theta(self._probe(x_c, self.rho * direction))
             if not self._refine(jac):
                 if length == 0:  # at the noise floor with nothing to step to: sample there
-                    step = self.rho * self._frame[:, self.n_told % self._frame.shape[1]]
+                    probe = self.rho * self._frame[:, self.n_told % self._frame.shape[1]]
+                    step = self._probe(x_c, probe) - x_c
                 break
         after = residual + jac @ step
         theta = self._theta(x_c + step)
@@ -434,6 +527,14 @@ class RobustARCHER(Learner):
             "step": float(np.linalg.norm(step)),
         }
         return theta
+
+    def _probe(self, x: Array, offset: Array) -> Array:
+        """x + offset, each component that would leave the bounds turned the other way, then
+        clipped to them (item 10): a probe keeps its length where the box has room for it."""
+        ahead = x + offset
+        away = (ahead < self._lower) | (ahead > self._upper)
+        point: Array = np.clip(np.where(away, x - offset, ahead), self._lower, self._upper)
+        return point
 
     def _unexplored(self, length: float, rank: int | None = None) -> Array | None:
         """:func:`least_explored` around the centre at ``length``, over the trials within
@@ -505,7 +606,7 @@ class RobustARCHER(Learner):
             return 0
         key = ("memory", 0, self.n_told)
         if key not in self._fits:
-            if self._noisy() or self.n_prior > 0:
+            if self.sigma2 > 0 or self.n_prior > 0:
                 x, feedback = self._arrays()
                 self._store(key, stale_trials(x, feedback, self.config.change_alpha))
             else:  # 9. no evidence that tells a change from curvature: nothing more forgotten
@@ -513,13 +614,12 @@ class RobustARCHER(Learner):
         start: int = self._fits[key]
         return start
 
-    def _noisy(self) -> bool:
-        """Whether the noise seen is more than rounding: σ̂ above 10⁻⁸ of the largest miss
-        told (item 9; a noise-free system's misses still wobble at the rounding of its
-        arithmetic)."""
-        if self.sigma2 == 0 or not self._distances:
-            return False
-        return bool(self.sigma2 > (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
+    def _rounding_noise(self, sigma2: float) -> bool:
+        """Whether σ̂² is rounding, not noise: σ̂ at most 10⁻⁸ of the largest miss told (a
+        noise-free system's misses still wobble at the rounding of its arithmetic)."""
+        if not self._distances:
+            return True
+        return bool(sigma2 <= (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
 
     def _curvature(self) -> float:
         """ĉ², the curvature term of the prediction errors: the median of (e² − σ̂²)⁺ / g⁴ over
@@ -588,7 +688,8 @@ class RobustARCHER(Learner):
                 (float(miss @ miss), pending["step"]),
             ]
             errors, steps = np.array(self._errors).T
-            self.sigma2 = noise_level(errors, steps)
+            sigma2 = noise_level(errors, steps)
+            self.sigma2 = 0.0 if self._rounding_noise(sigma2) else sigma2
         changed = self._notice_change()
         self._update_centre()
         if changed:  # the first step on the new system is not cut, up to Δ₀
