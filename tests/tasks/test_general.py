@@ -57,6 +57,17 @@ def test_mgh_starting_values_match_the_published_f0():
     assert set(PROBLEMS) >= {"mgh_bard", "mgh_brown_dennis", "mgh_kowalik_osborne"}
 
 
+def test_the_helical_valley_is_smooth_at_its_start_as_published():
+    """MGH81's θ = arctan(x₂/x₁)/2π (+½ for x₁ < 0) has no cut at x₂ = 0, x₁ < 0 (the start
+    (−1, 0, 0) lies on it); arctan2 has one there, a jump of 100 in the first residual."""
+    task = mgh("mgh_helical_valley")
+    below, above = (task.evaluate([-1.0, h, 0.0]).feedback for h in (-1e-6, 1e-6))
+    assert np.allclose(below, above, atol=1e-4)
+    # θ = ¼ on the positive x₂ axis, ⅛ at (1, 1): r₁ = 10 (x₃ − 10 θ)
+    assert task.evaluate([0.0, 1.0, 2.5]).feedback[0] == pytest.approx(0.0)
+    assert task.evaluate([1.0, 1.0, 0.0]).feedback[0] == pytest.approx(-12.5)
+
+
 def test_arm_kinematics_and_five_millimetre_radius():
     assert np.allclose(planar_tip(np.zeros((1, 3)), np.array([0.5, 0.3, 0.2])), [[1.0, 0.0]])
     assert np.allclose(planar_tip(np.array([[np.pi / 2, 0.0]]), np.ones(2)), [[0.0, 2.0]])

@@ -35,7 +35,11 @@ def _jennrich_sampson(x: Array) -> Array:
 
 def _helical_valley(x: Array) -> Array:
     a, b, c = x[:, 0], x[:, 1], x[:, 2]
-    theta = np.arctan2(b, a) / (2 * np.pi)
+    # [MGH81]: θ = arctan(b / a) / 2π, plus ½ where a < 0: continuous across b = 0 on the
+    # side of the start (−1, 0, 0), unlike arctan2's cut there; a = 0 takes arctan's ±¼ limit
+    with np.errstate(divide="ignore", invalid="ignore"):
+        turn = np.where(a == 0, 0.25 * np.sign(b), np.arctan(b / a) / (2 * np.pi))
+    theta = turn + 0.5 * (a < 0)
     return np.stack([10 * (c - 10 * theta), 10 * (np.hypot(a, b) - 1), c], 1)
 
 
