@@ -166,6 +166,15 @@ def test_dfols_starts_from_a_random_frame_and_converges_on_the_paper_task():
         assert not worker.thread.is_alive()
 
 
+def test_dfols_without_rhobeg_probes_at_its_own_default():
+    """ρ_beg = None: DFO-LS's own 0.1·max(‖θ₀‖∞, 1), here 0.4 (THETA0's largest is 4)."""
+    learner = DFOLS(THETA0, seed=0, rhobeg="none")
+    probes = _drive(learner, 4)[1:4] - THETA0
+    learner.close()
+    scale = 0.1 * max(np.max(np.abs(THETA0)), 1.0)
+    np.testing.assert_allclose(probes @ probes.T, scale**2 * np.eye(3), atol=1e-12)
+
+
 @given(costs=arrays(np.float64, 10, elements=st.floats(-5, 5)), h=st.floats(0.1, 20))
 @settings(max_examples=100, deadline=None)
 def test_pibb_weights_are_a_distribution_favouring_low_costs(costs, h):

@@ -49,16 +49,18 @@ class DFOLSConfig:
 
     Attributes:
         rhobeg: initial trust radius ρ_beg and length of the start probes, θ units; the
-            benchmark's common exploration scale 0.5.
+            benchmark's common exploration scale 0.5, or ``None`` for DFO-LS's own default
+            0.1·max(‖θ₀‖∞, 1) [CFMR19].
         maxfun: evaluations per ``solve`` call (large: the session's budget decides).
     """
 
-    rhobeg: float = 0.5
+    rhobeg: float | None = 0.5
     maxfun: int = 10_000
 
     def __post_init__(self) -> None:
         check_fields(self)
-        positive(self.rhobeg, "rhobeg")
+        if self.rhobeg is not None:
+            positive(self.rhobeg, "rhobeg")
         if self.maxfun < 1:
             raise ValueError(f"maxfun must be at least 1, got {self.maxfun}")
 
@@ -88,8 +90,11 @@ class DFOLS(ThreadedSolverLearner):
         self._dfols = require("dfols", "DFO-LS", "dfols", "DFOLS")
         super().__init__(theta0, target, seed=seed, config=config, **options)
         frame = random_frame(self.theta0.size, self.rng)
-        self._start = [self.theta0] + [self.theta0 + self.config.rhobeg * q for q in frame.T]
-        self._rhobeg = self.config.rhobeg
+        rhobeg = self.config.rhobeg
+        if rhobeg is None:
+            rhobeg = 0.1 * max(float(np.max(np.abs(self.theta0))), 1.0)
+        self._start = [self.theta0] + [self.theta0 + rhobeg * q for q in frame.T]
+        self._rhobeg = rhobeg
         self._pending: Array | None = None
         self._asked_since_start = 0
 
