@@ -114,6 +114,8 @@ def test_bad_bounds_are_named(options, match):
 def test_bounds_come_as_text_from_the_command_line_and_toml():
     config = make_config(RobustARCHERConfig, {"lower": "-inf,0", "upper": "30"})
     assert config.lower == (-np.inf, 0.0) and config.upper == 30.0
+    with pytest.raises(TypeError, match="upper must be a number or a list of numbers, got 'abc'"):
+        make_config(RobustARCHERConfig, {"upper": "abc"})
     learner = RobustARCHER([1.0, 1.0], [0.0, 0.0], config=config, seed=0)
     state = learner.state_dict()
     assert RobustARCHER.from_state(state).config == config

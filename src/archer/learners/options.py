@@ -110,6 +110,10 @@ def _takes_text(kind: Any) -> bool:
 
 def _expected(kind: Any) -> str:
     names = {bool: "a boolean", int: "an integer", float: "a number"}
+    plural = {bool: "booleans", int: "integers", float: "numbers"}
+    args = typing.get_args(kind)
+    if typing.get_origin(kind) is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return f"a list of {plural.get(args[0], 'values')}"
     return names.get(kind, f"of type {getattr(kind, '__name__', kind)}")
 
 
@@ -126,7 +130,10 @@ def convert(value: Any, kind: Any, name: str) -> Any:
                 return convert(value, kind, name)
             except TypeError:
                 continue
-        return value  # none does: the config's own checks name what is wrong with it
+        if isinstance(value, str):
+            expected = " or ".join(_expected(k) for k in rest)
+            raise TypeError(f"{name} must be {expected}, got {short(value)}")
+        return value  # none takes it: the config's own checks name what is wrong with it
     if origin is tuple:
         return _tuple(value, args, name)
     if kind is bool:
