@@ -119,3 +119,22 @@ def test_bounds_come_as_text_from_the_command_line_and_toml():
     learner = RobustARCHER([1.0, 1.0], [0.0, 0.0], config=config, seed=0)
     state = learner.state_dict()
     assert RobustARCHER.from_state(state).config == config
+
+
+def test_no_proposal_rounds_past_a_bound():
+    # bounds and scales that are not binary fractions: s ⊙ (bound / s) and a step to a bound
+    # land a unit in the last place past the bound unless clipped in θ's own units
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        a = rng.standard_normal((2, 3))
+        lower, upper = -rng.uniform(0.01, 1, 3) / 7, rng.uniform(0.01, 1, 3) / 3
+        learner = RobustARCHER(
+            np.zeros(3),
+            a @ (3 * upper),
+            seed=seed,
+            lower=tuple(lower),
+            upper=tuple(upper),
+            scale=tuple(rng.uniform(0.1, 1, 3) / 3),
+        )
+        asked = drive(learner, lambda th, a=a: a @ th, 30)
+        assert np.all(asked >= lower) and np.all(asked <= upper)

@@ -388,7 +388,8 @@ class RobustARCHER(Learner):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.scale = self._scale()
-        self._lower, self._upper = self._bounds()  # in units of the scale, like x
+        self.bounds = self._bounds()  # (lower, upper) on θ, ±inf where there is none
+        self._lower, self._upper = (side / self.scale for side in self.bounds)  # on x
         self.radius = _RADIUS0  # Δ, in units of the scale
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
@@ -412,7 +413,7 @@ class RobustARCHER(Learner):
         return np.broadcast_to(np.asarray(scale, dtype=float), (d,)).copy()
 
     def _bounds(self) -> tuple[Array, Array]:
-        """The bounds on x = θ / s (±inf where there are none); θ₀ must lie within them."""
+        """The bounds on θ (±inf where there are none); θ₀ must lie within them."""
         d = self.theta0.size
         sides = []
         for name, value, default in (
@@ -435,7 +436,7 @@ class RobustARCHER(Learner):
                 f"theta0[{i}] = {self.theta0[i]:g} lies outside the bounds "
                 f"[{lower[i]:g}, {upper[i]:g}]"
             )
-        return lower / self.scale, upper / self.scale
+        return lower, upper
 
     @property
     def recommendation(self) -> Array:
@@ -586,8 +587,9 @@ class RobustARCHER(Learner):
         return self._cache
 
     def _theta(self, x: Array) -> Array:
-        """θ = s ⊙ x, back from scaled units."""
-        out: Array = self.scale * x
+        """θ = s ⊙ x, back from scaled units, clipped to the bounds (a step to a bound, and
+        s ⊙ (bound / s), can round past it by a unit in the last place)."""
+        out: Array = np.clip(self.scale * x, *self.bounds)
         return out
 
     def _local(self, centre: int, start: int | None = None) -> tuple[Array, Array, Array]:
