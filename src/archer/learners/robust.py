@@ -27,9 +27,7 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    falling to rounding.
 5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step
    (the most recent 500 steps), over the many step lengths of a session: noise is the part
-   that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0, and a σ̂
-   of at most 10⁻⁸ of the largest miss told is rounding, not noise (σ̂² = 0): a noise-free
-   system's misses still wobble at the rounding of its arithmetic.
+   that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`).
@@ -41,8 +39,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
    make a map, the old trials' J is kept, corrected by the least change that fits the new
    ones); on a stationary system nothing is. The detector runs only where a change can be
-   told from curvature: once the learner has seen noise (σ̂² > 0; a drift shows as misses
-   that do not shrink with the step, too), or on trials that came from another session
+   told from curvature: once the learner has seen noise (σ̂ above 10⁻⁸ of the largest miss,
+   not rounding; a drift shows as misses that do not shrink with the step, too), or on trials
+   that came from another session
    (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
    converging trials drift with the curvature alone, and the detector would take that for a
    change.
@@ -222,24 +221,24 @@ def bounded_step(residual: Array, jac: Array, radius: float, lower: Array, upper
     step never predicts a larger miss than standing still; the better of the two is taken.
     Without bounds (or with a step inside them) this is :func:`lm_step`'s step.
     """
-    free = np.ones(jac.shape[1], dtype=bool)
-    step = np.zeros(jac.shape[1])
-    first: Array | None = None
+    first = lm_step(residual, jac, radius)[0]
+    out = (first < lower) | (first > upper)
+    if not out.any():
+        return first  # (jac itself, not a copy of its columns: the same step to the last bit)
+    step = np.where(out, np.clip(first, lower, upper), 0.0)
+    free = ~out
     while free.any():
-        step[free] = 0.0
-        left = radius**2 - float(step @ step)
+        left = radius**2 - float(step[~free] @ step[~free])
         if left <= 0:
+            step[free] = 0.0
             break
         fixed = residual + jac[:, ~free] @ step[~free]
         step[free] = lm_step(fixed, jac[:, free], float(np.sqrt(left)))[0]
-        first = step.copy() if first is None else first
         out = free & ((step < lower) | (step > upper))
         if not out.any():
             break
         step[out] = np.clip(step[out], lower[out], upper[out])
         free &= ~out
-    if first is None or np.array_equal(first, step):
-        return step
     with np.errstate(divide="ignore", invalid="ignore"):
         room = np.where(first > 0, upper / first, np.where(first < 0, lower / first, np.inf))
     cut = float(np.clip(np.min(room), 0.0, 1.0)) * first
@@ -478,7 +477,8 @@ class RobustARCHER(Learner):
             rounds, vertex = divmod(asked, warmup)
             first = self._frame[:, 0] if self._probes is None else self._probes[vertex]
             # (the very first trial comes before the feedback's size, and the simplex, is known)
-            return self._theta(self._probe(self.theta0 / self.scale, 0.5**rounds * first))
+            start = self.theta0 / self.scale
+            return self._theta(start + self._inward(start, 0.5**rounds * first))
         x = self._x()
         x_c = x[self.centre]
         a, jac = self._fit(self.centre)  # 2. the fit
@@ -491,13 +491,13 @@ class RobustARCHER(Learner):
             direction = self._unexplored(self.radius, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(self._probe(x_c, self.radius * direction))
+                return self._theta(x_c + self._inward(x_c, self.radius * direction))
         sv = np.linalg.svd(jac, compute_uv=False) if self.n_told == warmup else None
         if sv is not None and sv[-1] < _BLIND * sv[0]:  # 1. a nearly blind warm-up plane
             direction = self._unexplored(self.rho, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(self._probe(x_c, self.rho * direction))
+                return self._theta(x_c + self._inward(x_c, self.rho * direction))
         while True:
             step = bounded_step(  # 3. the step
                 residual, jac, self.radius, self._lower - x_c, self._upper - x_c
@@ -512,11 +512,11 @@ class RobustARCHER(Learner):
             direction = self._unexplored(self.rho, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(self._probe(x_c, self.rho * direction))
+                return self._theta(x_c + self._inward(x_c, self.rho * direction))
             if not self._refine(jac):
                 if length == 0:  # at the noise floor with nothing to step to: sample there
                     probe = self.rho * self._frame[:, self.n_told % self._frame.shape[1]]
-                    step = self._probe(x_c, probe) - x_c
+                    step = self._inward(x_c, probe)
                 break
         after = residual + jac @ step
         theta = self._theta(x_c + step)
@@ -529,13 +529,17 @@ class RobustARCHER(Learner):
         }
         return theta
 
-    def _probe(self, x: Array, offset: Array) -> Array:
-        """x + offset, each component that would leave the bounds turned the other way, then
-        clipped to them (item 10): a probe keeps its length where the box has room for it."""
+    def _inward(self, x: Array, offset: Array) -> Array:
+        """The probe offset from x, each component that would leave the bounds turned the
+        other way, then cut to them (item 10): a probe keeps its length where the box has room
+        for it. Within the bounds it is ``offset`` itself."""
         ahead = x + offset
         away = (ahead < self._lower) | (ahead > self._upper)
-        point: Array = np.clip(np.where(away, x - offset, ahead), self._lower, self._upper)
-        return point
+        if not away.any():
+            return offset
+        turned = np.clip(x + np.where(away, -offset, offset), self._lower, self._upper)
+        inward: Array = turned - x
+        return inward
 
     def _unexplored(self, length: float, rank: int | None = None) -> Array | None:
         """:func:`least_explored` around the centre at ``length``, over the trials within
@@ -608,7 +612,7 @@ class RobustARCHER(Learner):
             return 0
         key = ("memory", 0, self.n_told)
         if key not in self._fits:
-            if self.sigma2 > 0 or self.n_prior > 0:
+            if self._noisy() or self.n_prior > 0:
                 x, feedback = self._arrays()
                 self._store(key, stale_trials(x, feedback, self.config.change_alpha))
             else:  # 9. no evidence that tells a change from curvature: nothing more forgotten
@@ -616,12 +620,13 @@ class RobustARCHER(Learner):
         start: int = self._fits[key]
         return start
 
-    def _rounding_noise(self, sigma2: float) -> bool:
-        """Whether σ̂² is rounding, not noise: σ̂ at most 10⁻⁸ of the largest miss told (a
-        noise-free system's misses still wobble at the rounding of its arithmetic)."""
-        if not self._distances:
-            return True
-        return bool(sigma2 <= (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
+    def _noisy(self) -> bool:
+        """Whether the noise seen is more than rounding: σ̂ above 10⁻⁸ of the largest miss
+        told (item 9; a noise-free system's misses still wobble at the rounding of its
+        arithmetic)."""
+        if self.sigma2 == 0 or not self._distances:
+            return False
+        return bool(self.sigma2 > (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
 
     def _curvature(self) -> float:
         """ĉ², the curvature term of the prediction errors: the median of (e² − σ̂²)⁺ / g⁴ over
@@ -690,8 +695,7 @@ class RobustARCHER(Learner):
                 (float(miss @ miss), pending["step"]),
             ]
             errors, steps = np.array(self._errors).T
-            sigma2 = noise_level(errors, steps)
-            self.sigma2 = 0.0 if self._rounding_noise(sigma2) else sigma2
+            self.sigma2 = noise_level(errors, steps)
         changed = self._notice_change()
         self._update_centre()
         if changed:  # the first step on the new system is not cut, up to Δ₀
