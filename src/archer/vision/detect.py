@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from archer._validation import Array, finite_array, positive
 from archer.vision.adapt import PhotoColours, Seed, fit_colours, seed_face
-from archer.vision.arrows import Blob, Entry, anomalies, changed, find_blobs, find_shaft_entry
+from archer.vision.arrows import Blob, changed, find_blobs
 from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
@@ -53,6 +53,14 @@ from archer.vision.face import (
     to_plane,
 )
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
+from archer.vision.shaft import (
+    Entry,
+    Scene,
+    anomalies,
+    find_shaft_entry,
+    shaded_rings,
+    tip_coloured,
+)
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
 SEED_SIZE = 400  # the seed works on images at most this wide [ours]
@@ -479,9 +487,14 @@ def _from_shaft(
     anomaly = anomalies(face.classes, radius, band, r)
     if new is not None:
         anomaly &= new.astype(np.uint8)
-    entry = find_shaft_entry(
-        anomaly, np.array([x0, y0], float), g_m, face.face_px, r, (img.shape[1], img.shape[0])
+    ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
+    means = np.array([face.colours.means[face.colours.classes == k][0] for k in range(1, 6)])
+    shaded = shaded_rings(face.yuv, means[ring - 1])
+    offset = np.array([x0, y0], float)
+    scene = Scene(
+        g_m, r, face.face_px, (img.shape[1], img.shape[0]), tip_coloured(face.classes, offset)
     )
+    entry = find_shaft_entry(anomaly, shaded, offset, scene)
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
     radius_hit = float(np.hypot(*hit))
@@ -492,14 +505,17 @@ def _from_shaft(
     shaft = here * (1.0 + entry.width_px / 2)
     roll = radius_hit * np.radians(orientation.sigma_deg)
     sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2))
-    notes = [
-        f"no coloured tip: the hit is where the shaft enters the face ({entry.reason}); telling "
-        f"the entry end from the nock end is not yet sure enough for confidence "
-        f"{config.low_confidence}, so the confidence is capped below it"
-    ]
+    told = "; ".join(entry.cues)
+    notes = [f"no coloured tip: the hit is where the shaft enters the face ({told})"]
+    confidence = confidence_score(sigma)
+    if not entry.agreed:
+        notes.append(
+            f"only one cue told the shaft's entry end from its nock end: the confidence is "
+            f"capped below {config.low_confidence}"
+        )
+        confidence = min(confidence, SHAFT_CONFIDENCE_CAP * config.low_confidence)
     if not orientation.measured:
         notes.append(_level_note(orientation, roll))
-    confidence = min(confidence_score(sigma), SHAFT_CONFIDENCE_CAP * config.low_confidence)
     return Detection(
         hit=hit,
         confidence=confidence,
@@ -517,8 +533,8 @@ def _from_shaft(
 
 
 SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]
-# On the renderer's real_arrow set one shaft in three answers was the wrong end (56 mm off):
-# a shaft's entry is reported, never as reliable [ours, benchmarks/bench_vision.py].
+# A shaft's entry told by one cue alone is reported below the answer bar: single cues pick the
+# wrong end too often to answer on [ours, benchmarks/bench_vision.py].
 SHAFT_CONFIDENCE_CAP = 0.9
 
 

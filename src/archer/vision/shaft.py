@@ -1,0 +1,477 @@
+"""Where a shaft enters the face: the hit of an arrow without a coloured tip.
+
+The shaft is a thin straight run of the face's *anomalies* (pixels whose colour is not the ring
+their radius predicts) from the nock and vanes towards the face; one of its two ends is where it
+enters the face. Which one is told by cues, each of which may abstain [ours]:
+
+- **edge**: an end at the face's rim or the photo's edge is where the shaft leaves the picture
+  of the face, not an end of the arrow;
+- **nock**: a tip-coloured blob at one end is a coloured nock (the far end);
+- **vanes**: the fletching makes the nock end markedly wider;
+- **shadow**: a second line leaving one end at an angle is the shaft's shadow, which starts
+  where the shaft enters the face;
+- **geometry**: with the camera's pose from the face's homography (:mod:`archer.vision.pose`),
+  a shaft leaning at most ~30° from the face's normal can be seen so from one end only.
+
+Cues that disagree refuse the photo; one cue alone gives a hit of low confidence; two or more
+that agree are needed for an answer (:attr:`Entry.agreed`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from archer._validation import Array
+from archer.vision.errors import ArrowNotFound, MultipleArrows
+from archer.vision.face import to_plane
+from archer.vision.pose import camera_pose, focal_from_plane, lean_angle
+
+MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ours]
+LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
+VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
+SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
+# Focal lengths tried when the face is seen too square-on to measure f, in image widths: a
+# phone's wide lens (0.8) to a long zoom (12) [ours].
+FOCAL_RANGE = (0.6, 1.0, 2.0, 4.0, 8.0, 12.0)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """Where a shaft enters the face.
+
+    Attributes:
+        point: the entry point on the plane, metres.
+        pixel: the entry point in the photo.
+        other_end: the shaft's far end (nock side) in the photo.
+        width_px: the shaft's width, pixels.
+        cues: the cues that told the entry end (:mod:`archer.vision.shaft`), in words.
+    """
+
+    point: Array
+    pixel: Array
+    other_end: Array
+    width_px: float
+    cues: tuple[str, ...]
+
+    @property
+    def agreed(self) -> bool:
+        """Whether two or more cues told the entry end (and none the other end)."""
+        return len(self.cues) >= 2
+
+
+@dataclass(frozen=True)
+class Shaft:
+    """The shaft's line in the photo.
+
+    Attributes:
+        ends: its two ends, pixels ``(2, 2)``.
+        half: half the width of the strip searched along it, pixels.
+        widths: anomaly pixels per pixel of length within a vane's reach of the line, in the
+            third of the shaft at each end.
+        shadow: whether another line leaves each end at an angle (the shaft's shadow).
+        continues: whether the line picks up again past each end after a gap.
+    """
+
+    ends: Array
+    half: float
+    widths: Array
+    shadow: NDArray[np.bool_]
+    continues: NDArray[np.bool_]
+
+
+def anomalies(
+    classes: NDArray[np.uint8], radius: Array, band: Array, face_radius: float
+) -> NDArray[np.uint8]:
+    """Pixels of the face whose class is not the ring colour their plane radius predicts.
+
+    ``radius`` is each pixel's distance from the centre on the plane and ``band`` marks the
+    pixels near a ring boundary: left out where the colours mix there, unless anomalies lie on
+    both sides (a shaft across the boundary, filled by a closing) [ours]. An arrow's shaft,
+    vanes and nock are anomalies; a shaft of a ring's own colour is invisible on that ring.
+    """
+    predicted = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
+    on_face = radius < 0.985 * face_radius
+    found = ((classes != predicted) & on_face & np.logical_not(band)).astype(np.uint8)
+    closed = cv2.morphologyEx(found, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+    return found | (closed & band & on_face).astype(np.uint8)
+
+
+def _run(mask: NDArray[np.uint8], p0: Array, u: Array, half: float, gap: float) -> Array:
+    """The longest run of ``mask`` along the line p0 + t·u within ±``half`` pixels, gaps of
+    at most ``gap`` pixels bridged: its two ends (t, pixels along u)."""
+    n = np.array([-u[1], u[0]])
+    v, x = np.nonzero(mask)
+    pts = np.c_[x, v].astype(float) - p0
+    t = (pts @ u)[np.abs(pts @ n) <= half]
+    if len(t) < 3:
+        return np.zeros(2)
+    bins = np.unique(np.floor(t).astype(int))
+    breaks = np.flatnonzero(np.diff(bins) > gap)
+    starts, stops = np.r_[0, breaks + 1], np.r_[breaks, len(bins) - 1]
+    k = int(np.argmax(bins[stops] - bins[starts]))
+    return np.array([bins[starts[k]], bins[stops[k]] + 1.0])
+
+
+def _unit(seg: Array) -> Array:
+    d = seg[2:] - seg[:2]
+    return d / max(float(np.linalg.norm(d)), 1e-9)
+
+
+def _segments(anomaly: NDArray[np.uint8], face_px: float) -> Array:
+    """Straight segments of ``anomaly`` (probabilistic Hough), ring arcs not told apart yet."""
+    length = max(int(0.08 * face_px), 10)
+    lines = cv2.HoughLinesP(
+        anomaly * 255,
+        1,
+        np.pi / 360,
+        threshold=length,
+        minLineLength=length,
+        maxLineGap=max(4, int(0.03 * face_px)),
+    )
+    if lines is None:
+        raise ArrowNotFound("no arrow on the face: no coloured tip and no shaft")
+    return np.asarray(lines, float).reshape(-1, 4)
+
+
+def _drop_arcs(seg: Array, to_face: Array) -> Array:
+    """Segments that are not chords of a ring (both ends and the middle at one radius)."""
+    a, b = to_plane(to_face, seg[:, :2]), to_plane(to_face, seg[:, 2:])
+    m = to_plane(to_face, (seg[:, :2] + seg[:, 2:]) / 2)
+    ra, rb, rm = np.hypot(*a.T), np.hypot(*b.T), np.hypot(*m.T)
+    return seg[np.maximum(np.abs(ra - rm), np.abs(rb - rm)) >= 0.01]
+
+
+def _clusters(seg: Array, half: float) -> list[Array]:
+    """Segments grouped into lines: within 5° of and ``half`` + 2 pixels from the longest
+    segment of their group (the two sides of a thick shaft, its pieces between ring lines)."""
+    order = np.argsort(-np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]))
+    groups: list[list[int]] = []
+    for i in order:
+        for g in groups:
+            lead = seg[g[0]]
+            u = _unit(lead)
+            n = np.array([-u[1], u[0]])
+            off = np.abs((seg[i].reshape(2, 2) - lead[:2]) @ n)
+            if abs(_unit(seg[i]) @ u) > np.cos(np.radians(5)) and off.max() <= half + 2:
+                g.append(int(i))
+                break
+        else:
+            groups.append([int(i)])
+    return [seg[g] for g in groups]
+
+
+@dataclass(frozen=True)
+class _Line:
+    """A line of anomalies: origin, unit direction, its longest run (t₀, t₁ along it) and the
+    fraction of the run's anomalies that are shaded ring colours."""
+
+    p0: Array
+    u: Array
+    run: Array
+    shaded: float
+
+    @property
+    def length(self) -> float:
+        """The run's length, pixels."""
+        return float(self.run[1] - self.run[0])
+
+    def ends(self) -> Array:
+        """The run's two ends, pixels ``(2, 2)``."""
+        return np.array([self.p0 + self.run[0] * self.u, self.p0 + self.run[1] * self.u])
+
+
+def _lines(
+    anomaly: NDArray[np.uint8],
+    shaded: NDArray[np.bool_],
+    to_face: Array,
+    face_px: float,
+    half: float,
+    gap: float,
+) -> list[_Line]:
+    """The lines of anomalies (segments grouped), longest run first."""
+    seg = _drop_arcs(_segments(anomaly, face_px), to_face)
+    v, x = np.nonzero(anomaly)
+    pts = np.c_[x, v].astype(float)
+    dark = shaded[v, x]
+    lines = []
+    for group in _clusters(seg, half):
+        p0, u = group[0, :2], _unit(group[0])
+        run = _run(anomaly, p0, u, half, gap)
+        rel = pts - p0
+        t, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+        on = (d <= half) & (t >= run[0]) & (t <= run[1])
+        lines.append(_Line(p0, u, run, float(dark[on].mean()) if on.any() else 0.0))
+    return sorted(lines, key=lambda line: -line.length)
+
+
+def find_shaft(
+    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], to_face: Array, face_px: float
+) -> Shaft:
+    """The one shaft on the face: the line of anomalies with the longest run (its pieces and
+    sides grouped) that is not a shadow (mostly ``shaded`` pixels: ring colours, darker);
+    another long line apart from it is a second arrow, a shadow leaving one of its ends at an
+    angle its shadow.
+
+    ``to_face`` maps the pixels of ``anomaly`` to the plane in face radii.
+
+    Raises:
+        ArrowNotFound: no line long enough.
+        MultipleArrows: two shafts of similar length apart from each other.
+    """
+    half = max(3.0, 0.02 * face_px)
+    gap = max(6.0, 0.04 * face_px)
+    lines = _lines(anomaly, shaded, to_face, face_px, half, gap)
+    shafts = [line for line in lines if line.shaded < SHADOW_SHARE]
+    if not shafts:
+        raise ArrowNotFound("no arrow on the face: no coloured tip and no shaft")
+    best = shafts[0]
+    if best.length < max(int(0.08 * face_px), 10):
+        raise ArrowNotFound("no arrow on the face: the shaft's line is too short to follow")
+    ends = best.ends()
+    reach = max(0.06 * face_px, 3 * half)
+    shadow = np.zeros(2, bool)
+    for line in lines:
+        if line is best:
+            continue
+        kind = _other_line(ends, line, reach)
+        if kind is not None and kind >= 0:
+            shadow[kind] |= line.shaded >= SHADOW_SHARE
+        elif (
+            kind is not None
+            and line.shaded < SHADOW_SHARE
+            and line.length >= 0.6 * best.length
+            and not _beside(ends, line, face_px)
+        ):
+            raise MultipleArrows("two shafts on the face and no previous photo to tell the new one")
+    beyond = [_continues(anomaly, ends[k], ends[k] - ends[1 - k], half, gap, face_px) for k in (0, 1)]
+    return Shaft(ends, half, _widths(anomaly, ends, reach), shadow, np.array(beyond))
+
+
+def shaded_rings(yuv: NDArray[np.uint8], ring_yuv: Array) -> NDArray[np.bool_]:
+    """Pixels whose colour is their predicted ring's, darker: α·(Y, U − 128, V − 128) of the
+    ring's mean with 0.3 ≤ α ≤ 0.95, within 10 grey levels plus 8 % (a shadow takes light,
+    not hue) [ours]. ``ring_yuv`` is each pixel's predicted ring colour (mean YUV)."""
+    centre = np.array([0.0, 128.0, 128.0], np.float32)
+    p = yuv.astype(np.float32) - centre
+    m = ring_yuv.astype(np.float32) - centre
+    mm = np.maximum(np.einsum("...i,...i->...", m, m), 1.0)
+    alpha = np.einsum("...i,...i->...", p, m) / mm
+    resid = np.linalg.norm(p - alpha[..., None] * m, axis=-1)
+    return (alpha >= 0.3) & (alpha <= 0.95) & (resid <= 10 + 0.08 * np.sqrt(mm))
+
+
+def _other_line(ends: Array, line: _Line, reach: float) -> int | None:
+    """The shaft's end that another line leaves, or −1 when it leaves none (it stands apart);
+    ``None`` for a line along the shaft from one end (a vane, the shaft's own edge). A line at
+    more than 8° may be the shaft's shadow, which starts where the shaft enters the face: it
+    ends near that end, or points at it from farther along its own direction (the start of a
+    faint shadow lost) [ours]."""
+    touching = np.linalg.norm(line.ends()[:, None] - ends[None], axis=2).min(axis=0)
+    steep = abs(float(line.u @ _unit(ends.ravel()))) < np.cos(np.radians(8))
+    if touching.min() < reach:
+        return int(np.argmin(touching)) if steep else None
+    rel = ends - line.p0
+    off, t = np.abs(rel @ np.array([-line.u[1], line.u[0]])), rel @ line.u
+    (s0, s1), span = line.run, line.length
+    before = (t <= s0 + reach) & (t >= s0 - span)
+    after = (t >= s1 - reach) & (t <= s1 + span)
+    near = (off <= reach) & (before | after)
+    return int(np.argmin(np.where(near, off, np.inf))) if steep and near.any() else -1
+
+
+def _beside(ends: Array, line: _Line, face_px: float) -> bool:
+    """Whether another line lies along the shaft (within 5° and 5 % of the face's radius: its
+    other side, or its vanes)."""
+    along = abs(float(line.u @ _unit(ends.ravel()))) > np.cos(np.radians(5))
+    return bool(along) and _apart(line.ends(), ends) <= 0.05 * face_px
+
+
+def _continues(
+    anomaly: NDArray[np.uint8], end: Array, out: Array, half: float, gap: float, face_px: float
+) -> bool:
+    """Whether the shaft's line picks up again past ``end`` (direction ``out``) after a gap:
+    anomalies along it in at least 3 % of the face's radius of the next 30 % (a piece of the
+    shaft beyond a stretch where it had a ring's colour) [ours]."""
+    u = out / max(float(np.linalg.norm(out)), 1e-9)
+    n = np.array([-u[1], u[0]])
+    v, x = np.nonzero(anomaly)
+    rel = np.c_[x, v].astype(float) - end
+    t = (rel @ u)[np.abs(rel @ n) <= half]
+    bins = np.unique(np.floor(t[(t > gap) & (t <= 0.3 * face_px)]).astype(int))
+    return len(bins) >= max(4, 0.03 * face_px)
+
+
+def _apart(a: Array, b: Array) -> float:
+    """Largest distance of the points ``a`` from the line through ``b``'s two points."""
+    u = _unit(b.ravel())
+    n = np.array([-u[1], u[0]])
+    return float(np.abs((a - b[0]) @ n).max())
+
+
+def _widths(anomaly: NDArray[np.uint8], ends: Array, reach: float) -> Array:
+    """Anomaly pixels per pixel of length within ``reach`` of the line, in the third of the
+    shaft at each end (the vanes widen the nock's)."""
+    u = _unit(ends.ravel())
+    span = float(np.linalg.norm(ends[1] - ends[0]))
+    v, x = np.nonzero(anomaly)
+    pts = np.c_[x, v].astype(float) - ends[0]
+    t, d = pts @ u, np.abs(pts @ np.array([-u[1], u[0]]))
+    near = d <= reach
+    lo = np.sum(near & (t >= 0) & (t <= span / 3))
+    hi = np.sum(near & (t >= 2 * span / 3) & (t <= span))
+    return np.array([lo, hi], float) / max(span / 3, 1.0)
+
+
+def tip_coloured(classes: NDArray[np.uint8], offset: Array) -> Array:
+    """Centres (photo pixels) of the tip-coloured pieces of a class map, specks removed."""
+    from archer.vision.arrows import _despeckle
+    from archer.vision.render import TIP
+
+    n, _, _, centres = cv2.connectedComponentsWithStats(
+        _despeckle((classes == TIP).astype(np.uint8)), connectivity=8
+    )
+    return np.asarray(centres[1:n], float).reshape(-1, 2) + offset
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the cues know of the photo besides the shaft.
+
+    Attributes:
+        g_m: photo pixels → plane metres (oriented).
+        face_radius: R, metres.
+        face_px: the face's radius in pixels (roughly).
+        image_size: (width, height) of the photo.
+        nocks: centres of the tip-coloured blobs (no tip among them), photo pixels ``(k, 2)``.
+    """
+
+    g_m: Array
+    face_radius: float
+    face_px: float
+    image_size: tuple[int, int]
+    nocks: Array
+
+
+def _edge_cue(shaft: Shaft, scene: Scene) -> int | None:
+    """The end that is not at the face's rim or the photo's edge, when only one is."""
+    w, h = scene.image_size
+    plane = to_plane(scene.g_m, shaft.ends)
+    rim_gap = scene.face_radius - np.hypot(*plane.T)  # metres inside the rim
+    mpp = scene.face_radius / scene.face_px
+    at_rim = rim_gap < (shaft.half + 4) * mpp
+    at_edge = np.min(np.c_[shaft.ends, w - 1 - shaft.ends[:, 0], h - 1 - shaft.ends[:, 1]], 1) < 3
+    cut = at_rim | at_edge
+    return int(np.argmin(cut)) if cut.sum() == 1 else None
+
+
+def _nock_cue(shaft: Shaft, scene: Scene) -> int | None:
+    """The end away from a tip-coloured blob at the other end (or on the line just beyond it,
+    where the shaft leaves the face's anomalies): that blob is a coloured nock."""
+    if not len(scene.nocks):
+        return None
+    u = _unit(shaft.ends.ravel())
+    n = np.array([-u[1], u[0]])
+    span = float(np.linalg.norm(shaft.ends[1] - shaft.ends[0]))
+    rel = scene.nocks - shaft.ends[0]
+    t, d = rel @ u, np.abs(rel @ n)
+    on_line = d <= 2 * shaft.half + 2
+    beyond = 0.25 * scene.face_px
+    at = np.array(
+        [
+            np.any(on_line & (t >= -beyond) & (t <= 0.15 * span)),
+            np.any(on_line & (t >= 0.85 * span) & (t <= span + beyond)),
+        ]
+    )
+    return int(np.argmin(at)) if at.sum() == 1 else None
+
+
+def _vane_cue(shaft: Shaft) -> int | None:
+    """The narrower end, when the other is :data:`VANE_RATIO` times wider (the vanes)."""
+    lo, hi = shaft.widths
+    if max(lo, hi) > VANE_RATIO * max(min(lo, hi), 1e-9):
+        return int(np.argmin(shaft.widths))
+    return None
+
+
+def _shadow_cue(shaft: Shaft) -> int | None:
+    """The end another line leaves at an angle (the shadow starts at the entry)."""
+    return int(np.argmax(shaft.shadow)) if shaft.shadow.sum() == 1 else None
+
+
+def _geometry_cue(shaft: Shaft, scene: Scene) -> int | None:
+    """The end from which a shaft leaning at most :data:`MAX_LEAN_DEG` can reach the other
+    end's pixel while from the other it needs :data:`LEAN_MARGIN_DEG` more, for every focal
+    length the face allows (its estimate ±30 %, or :data:`FOCAL_RANGE` seen square-on)."""
+    w, h = scene.image_size
+    principal = np.array([(w - 1) / 2, (h - 1) / 2])
+    to_image = np.linalg.inv(scene.g_m)
+    f = focal_from_plane(to_image, principal)
+    focals = [0.7 * f, f, 1.4 * f] if f is not None else [k * w for k in FOCAL_RANGE]
+    plane = to_plane(scene.g_m, shaft.ends)
+    votes = set()
+    for focal in focals:
+        pose = camera_pose(to_image, principal, focal)
+        lean = [lean_angle(pose, plane[i], shaft.ends[1 - i]) for i in (0, 1)]
+        best = int(np.argmin(lean))
+        if lean[best] > MAX_LEAN_DEG or lean[1 - best] < lean[best] + LEAN_MARGIN_DEG:
+            return None
+        votes.add(best)
+    return votes.pop() if len(votes) == 1 else None
+
+
+def entry_cues(shaft: Shaft, scene: Scene) -> dict[str, int]:
+    """Each cue that tells the entry end: its name → the entry end's index."""
+    cues = {
+        "the other end is off the face or the photo": _edge_cue(shaft, scene),
+        "a coloured nock at the other end": _nock_cue(shaft, scene),
+        "the vanes at the other end": _vane_cue(shaft),
+        "the shadow leaves this end": _shadow_cue(shaft),
+        "the camera's pose: a shaft can lean so from this end only": _geometry_cue(shaft, scene),
+    }
+    return {name: end for name, end in cues.items() if end is not None}
+
+
+def find_shaft_entry(
+    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], offset: Array, scene: Scene
+) -> Entry:
+    """The entry point of the one shaft on the face (module docstring).
+
+    Raises:
+        ArrowNotFound: no shaft, or its entry end cannot be told (no cue, or cues that
+            disagree: the photo is refused).
+        MultipleArrows: two shafts of similar length.
+    """
+    to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
+    shift = np.array([[1.0, 0, offset[0]], [0, 1.0, offset[1]], [0, 0, 1.0]])
+    found = find_shaft(anomaly, shaded, to_face @ shift, scene.face_px)
+    shaft = Shaft(found.ends + offset, found.half, found.widths, found.shadow, found.continues)
+    cues = entry_cues(shaft, scene)
+    ends = set(cues.values())
+    if len(ends) > 1:
+        raise ArrowNotFound(
+            "no arrow tip on the face, and the cues to the shaft's entry end disagree: "
+            + "; ".join(f"end {end + 1}: {name}" for name, end in cues.items())
+        )
+    if not ends:
+        raise ArrowNotFound(
+            "no arrow tip on the face, and the shaft's entry point cannot be told from its nock "
+            "end (no coloured nock, vanes, shadow or edge to tell it, and the shaft could lean "
+            "either way)"
+        )
+    entry = ends.pop()
+    if shaft.continues[entry]:
+        raise ArrowNotFound(
+            "no arrow tip on the face, and the shaft's entry point may be hidden: its line goes "
+            "on past the end after a gap (a stretch of a ring's colour)"
+        )
+    return Entry(
+        to_plane(scene.g_m, shaft.ends[entry : entry + 1])[0],
+        shaft.ends[entry],
+        shaft.ends[1 - entry],
+        2 * shaft.half,
+        tuple(cues),
+    )
