@@ -96,7 +96,7 @@ def anomalies(
     predicted = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
     on_face = radius < 0.985 * face_radius
     found = ((classes != predicted) & on_face & np.logical_not(band)).astype(np.uint8)
-    closed = cv2.morphologyEx(found, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+    closed = np.asarray(cv2.morphologyEx(found, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8)), bool)
     return found | (closed & band & on_face).astype(np.uint8)
 
 
@@ -247,8 +247,10 @@ def find_shaft(
             and not _beside(ends, line, face_px)
         ):
             raise MultipleArrows("two shafts on the face and no previous photo to tell the new one")
-    beyond = [_continues(anomaly, ends[k], ends[k] - ends[1 - k], half, gap, face_px) for k in (0, 1)]
-    return Shaft(ends, half, _widths(anomaly, ends, reach), shadow, np.array(beyond))
+    beyond = np.array(
+        [_continues(anomaly, ends[k], ends[k] - ends[1 - k], half, gap, face_px) for k in (0, 1)]
+    )
+    return Shaft(ends, half, _widths(anomaly, ends, reach), shadow, beyond)
 
 
 def shaded_rings(yuv: NDArray[np.uint8], ring_yuv: Array) -> NDArray[np.bool_]:
@@ -408,7 +410,7 @@ def _geometry_cue(shaft: Shaft, scene: Scene) -> int | None:
     length the face allows (its estimate ±30 %, or :data:`FOCAL_RANGE` seen square-on)."""
     w, h = scene.image_size
     principal = np.array([(w - 1) / 2, (h - 1) / 2])
-    to_image = np.linalg.inv(scene.g_m)
+    to_image = np.asarray(np.linalg.inv(scene.g_m), float)
     f = focal_from_plane(to_image, principal)
     focals = [0.7 * f, f, 1.4 * f] if f is not None else [k * w for k in FOCAL_RANGE]
     plane = to_plane(scene.g_m, shaft.ends)
