@@ -57,7 +57,9 @@ from archer.vision.shaft import (
     Entry,
     Scene,
     anomalies,
+    caps_a_shaft,
     find_shaft_entry,
+    off_face,
     shaded_rings,
     tip_coloured,
 )
@@ -423,6 +425,9 @@ def detect(
         if b.is_tip(
             config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
         )
+        and not caps_a_shaft(
+            b.pixels, face.classes, np.array([x0, y0], float), g_m, r, face.face_px
+        )
     ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
@@ -484,17 +489,19 @@ def _from_shaft(
     pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
     line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
     band = np.abs(radius - line) < 2.5 * pixel
-    anomaly = anomalies(face.classes, radius, band, r)
+    around, background = off_face(face.yuv, radius, band, r)
+    anomaly = anomalies(face.classes, radius, band, r) | around
     if new is not None:
         anomaly &= new.astype(np.uint8)
     ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
     means = np.array([face.colours.means[face.colours.classes == k][0] for k in range(1, 6)])
-    shaded = shaded_rings(face.yuv, means[ring - 1])
+    expected = np.where((radius < 0.985 * r)[..., None], means[ring - 1], background)
+    shaded = shaded_rings(face.yuv, expected)
     offset = np.array([x0, y0], float)
     scene = Scene(
         g_m, r, face.face_px, (img.shape[1], img.shape[0]), tip_coloured(face.classes, offset)
     )
-    entry = find_shaft_entry(anomaly, shaded, offset, scene)
+    entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
     radius_hit = float(np.hypot(*hit))
@@ -502,17 +509,15 @@ def _from_shaft(
         raise ArrowOffFace(radius_hit, config.accept_radius)
     here = _metres_per_pixel(g_m, entry.pixel)
     rings = RING_SHARE * face.rms * r * (1 + radius_hit / r)
-    shaft = here * (1.0 + entry.width_px / 2)
+    shaft = here * (1.0 + entry.width_px / 2)  # the silhouette's end: blur and its cap
     roll = radius_hit * np.radians(orientation.sigma_deg)
     sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2))
     told = "; ".join(entry.cues)
     notes = [f"no coloured tip: the hit is where the shaft enters the face ({told})"]
     confidence = confidence_score(sigma)
     if not entry.agreed:
-        notes.append(
-            f"only one cue told the shaft's entry end from its nock end: the confidence is "
-            f"capped below {config.low_confidence}"
-        )
+        why = entry.doubt or "only one cue told the shaft's entry end from its nock end"
+        notes.append(f"{why}: the confidence is capped below {config.low_confidence}")
         confidence = min(confidence, SHAFT_CONFIDENCE_CAP * config.low_confidence)
     if not orientation.measured:
         notes.append(_level_note(orientation, roll))
@@ -539,25 +544,24 @@ SHAFT_CONFIDENCE_CAP = 0.9
 
 
 def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> None:
-    """Refuse when the shaft ends on a ring of its own colour: its entry is hidden there."""
+    """Refuse when the shaft may go on unseen past its end (a shaft on a ring of its own colour
+    is no anomaly): a ring within a few pixels past the end (the boundary's band and a blurred
+    edge) has the shaft's colour, or one nearer it than the ring it ends on."""
     assert face.colours is not None
-    x0, y0 = face.box[:2]
     direction = np.asarray(entry.pixel - entry.other_end, float)
     direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
-    beyond = entry.pixel + (2 + entry.width_px) * direction
-    where = to_plane(g_m, beyond[None])[0]
-    ring = int(np.clip(np.ceil(np.hypot(*where) / (0.2 * config.face_radius)), 1, 5))
-    steps = np.linspace(0.0, 1.0, 12)[1:-1]
-    along = entry.pixel[None] + steps[:, None] * (entry.other_end - entry.pixel)[None]
-    u = np.clip(np.rint(along[:, 0] - x0).astype(int), 0, face.yuv.shape[1] - 1)
-    v = np.clip(np.rint(along[:, 1] - y0).astype(int), 0, face.yuv.shape[0] - 1)
-    shaft = np.median(face.yuv[v, u].astype(float), axis=0)
-    i = np.flatnonzero(face.colours.classes == ring)
-    if len(i) and face.colours.mahalanobis2(shaft[None])[0, i[0]] < 25:
-        raise ArrowNotFound(
-            "no arrow tip on the face, and the shaft's entry point is hidden: the shaft has the "
-            f"colour of ring colour {ring}, where it ends"
-        )
+    steps = np.arange(-1.0, 5.0) * (2 + entry.width_px / 2)  # the first one inside the shaft
+    where = to_plane(g_m, entry.pixel[None] + steps[:, None] * direction[None])
+    rings = np.clip(np.ceil(np.hypot(*where.T) / (0.2 * config.face_radius)), 1, 5).astype(int)
+    d2 = face.colours.mahalanobis2(entry.colour[None])[0]
+    ring_d2 = {int(c): float(d2[i]) for i, c in enumerate(face.colours.classes)}
+    on = ring_d2.get(int(rings[0]), np.inf)
+    for past in sorted(set(rings[1:].tolist())):
+        if ring_d2.get(past, np.inf) < max(25.0, on if past != rings[0] else 25.0):
+            raise ArrowNotFound(
+                "no arrow tip on the face, and the shaft's entry point may be hidden: the "
+                f"shaft's colour is that of ring colour {past}, just past its end"
+            )
 
 
 def _level_note(orientation: Orientation, roll: float) -> str:

@@ -34,6 +34,9 @@ MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ou
 LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
 VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
 SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
+# A blob less than this share of whose outline lies alongside the shaft (past the shaft's end)
+# caps it: a nock; a tip the shaft pierces has about half its outline alongside [ours].
+NOCK_ALONGSIDE = 0.2
 # Focal lengths tried when the face is seen too square-on to measure f, in image widths: a
 # phone's wide lens (0.8) to a long zoom (12) [ours].
 FOCAL_RANGE = (0.6, 1.0, 2.0, 4.0, 8.0, 12.0)
@@ -47,8 +50,11 @@ class Entry:
         point: the entry point on the plane, metres.
         pixel: the entry point in the photo.
         other_end: the shaft's far end (nock side) in the photo.
-        width_px: the shaft's width, pixels.
+        width_px: the shaft's width, pixels (anomalies per pixel of its middle third).
         cues: the cues that told the entry end (:mod:`archer.vision.shaft`), in words.
+        colour: the shaft's colour, the median YUV of its middle third.
+        doubt: why the entry point itself is in doubt (a shadow in line with the shaft cut
+            off its end), or ``""``.
     """
 
     point: Array
@@ -56,11 +62,14 @@ class Entry:
     other_end: Array
     width_px: float
     cues: tuple[str, ...]
+    colour: Array
+    doubt: str = ""
 
     @property
     def agreed(self) -> bool:
-        """Whether two or more cues told the entry end (and none the other end)."""
-        return len(self.cues) >= 2
+        """Whether two or more cues told the entry end (and none the other end), and the entry
+        point is not in doubt."""
+        return len(self.cues) >= 2 and not self.doubt
 
 
 @dataclass(frozen=True)
@@ -98,6 +107,27 @@ def anomalies(
     found = ((classes != predicted) & on_face & np.logical_not(band)).astype(np.uint8)
     closed = np.asarray(cv2.morphologyEx(found, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8)), bool)
     return found | (closed & band & on_face).astype(np.uint8)
+
+
+def off_face(
+    yuv: NDArray[np.uint8], radius: Array, band: Array, face_radius: float
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """Anomalies around the face (paper, boss), where no ring predicts the colour: pixels
+    that differ from the median of their 15×15 neighbourhood by more than five times the
+    typical difference there (at least 24 grey levels) — thin things, not edges — in pieces at
+    least 8 pixels long (not a straw boss's grain) [ours]; and that median, the colour a
+    shadow there would darken."""
+    median = np.asarray(cv2.medianBlur(yuv, 15), np.uint8)
+    diff = np.abs(yuv.astype(np.int16) - median.astype(np.int16)).max(axis=2)
+    around = (radius >= 0.985 * face_radius) & (radius <= 1.6 * face_radius) & ~band.astype(bool)
+    if not around.any():
+        return np.zeros(radius.shape, np.uint8), median
+    noise = float(np.median(diff[around]))
+    found = (around & (diff > max(24.0, 5 * noise))).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(found, connectivity=8)
+    size = np.maximum(stats[1:n, cv2.CC_STAT_WIDTH], stats[1:n, cv2.CC_STAT_HEIGHT])
+    long = np.r_[False, size >= 8]
+    return long[labels].astype(np.uint8), median
 
 
 def _run(mask: NDArray[np.uint8], p0: Array, u: Array, half: float, gap: float) -> Array:
@@ -438,13 +468,18 @@ def entry_cues(shaft: Shaft, scene: Scene) -> dict[str, int]:
 
 
 def find_shaft_entry(
-    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], offset: Array, scene: Scene
+    anomaly: NDArray[np.uint8],
+    shaded: NDArray[np.bool_],
+    yuv: NDArray[np.uint8],
+    offset: Array,
+    scene: Scene,
 ) -> Entry:
-    """The entry point of the one shaft on the face (module docstring).
+    """The entry point of the one shaft on the face (module docstring); ``anomaly``,
+    ``shaded`` and ``yuv`` cover the region whose corner is ``offset`` in the photo.
 
     Raises:
         ArrowNotFound: no shaft, or its entry end cannot be told (no cue, or cues that
-            disagree: the photo is refused).
+            disagree: the photo is refused), or the line goes on past the entry end.
         MultipleArrows: two shafts of similar length.
     """
     to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
@@ -452,6 +487,29 @@ def find_shaft_entry(
     found = find_shaft(anomaly, shaded, to_face @ shift, scene.face_px)
     shaft = Shaft(found.ends + offset, found.half, found.widths, found.shadow, found.continues)
     cues = entry_cues(shaft, scene)
+    entry = _entry_end(cues)
+    if shaft.continues[entry]:
+        raise ArrowNotFound(
+            "no arrow tip on the face, and the shaft's entry point may be hidden: its line goes "
+            "on past the end after a gap (a stretch of a ring's colour)"
+        )
+    cut = _shaded_tail(anomaly, shaded, found, entry)
+    doubt = f"the shaft's last {cut:.0f} pixels may be its shadow, in line with it" if cut else ""
+    pixel = found.ends[entry] + offset
+    width, colour = _middle(anomaly, shaded, yuv, found)
+    return Entry(
+        to_plane(scene.g_m, pixel[None])[0],
+        pixel,
+        shaft.ends[1 - entry],
+        width,
+        tuple(cues),
+        colour,
+        doubt,
+    )
+
+
+def _entry_end(cues: dict[str, int]) -> int:
+    """The end the cues tell, or a refusal when none does or they disagree."""
     ends = set(cues.values())
     if len(ends) > 1:
         raise ArrowNotFound(
@@ -464,16 +522,130 @@ def find_shaft_entry(
             "end (no coloured nock, vanes, shadow or edge to tell it, and the shaft could lean "
             "either way)"
         )
-    entry = ends.pop()
-    if shaft.continues[entry]:
-        raise ArrowNotFound(
-            "no arrow tip on the face, and the shaft's entry point may be hidden: its line goes "
-            "on past the end after a gap (a stretch of a ring's colour)"
-        )
-    return Entry(
-        to_plane(scene.g_m, shaft.ends[entry : entry + 1])[0],
-        shaft.ends[entry],
-        shaft.ends[1 - entry],
-        2 * shaft.half,
-        tuple(cues),
+    return ends.pop()
+
+
+def _along(mask: NDArray[np.bool_], shaft: Shaft) -> tuple[Array, Array]:
+    """Positions t (pixels from end 0 towards end 1) and distances from the line of the
+    pixels of ``mask``."""
+    u = _unit(shaft.ends.ravel())
+    v, x = np.nonzero(mask)
+    rel = np.c_[x, v].astype(float) - shaft.ends[0]
+    return rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+
+
+def _shaded_tail(
+    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], shaft: Shaft, entry: int
+) -> float:
+    """How far in from the entry end the run's anomalies are shaded ring colours (a shadow in
+    line with the shaft may have lengthened it), pixels: coming in from the entry end, the
+    first stretch of ``2·half`` pixels whose anomalies are mostly not shaded; 0 when it starts
+    at the end [ours]."""
+    span = float(np.linalg.norm(shaft.ends[1] - shaft.ends[0]))
+    t, d = _along(anomaly.astype(bool), shaft)
+    on = (d <= shaft.half) & (t >= 0) & (t <= span)
+    dark = shaded[np.nonzero(anomaly)][on]
+    depth = (t[on] if entry == 0 else span - t[on]).astype(int)  # pixels in from the entry end
+    n = int(np.ceil(span)) + 1
+    lit = np.bincount(depth[~dark], minlength=n)[:n]
+    every = np.bincount(depth, minlength=n)[:n]
+    w = max(int(2 * shaft.half), 4)
+    window = np.ones(w)
+    lit_w, every_w = np.convolve(lit, window)[w - 1 :], np.convolve(every, window)[w - 1 :]
+    shaft_here = np.flatnonzero((every_w > 0) & (lit_w >= 0.5 * every_w))
+    cut = float(shaft_here[0]) if len(shaft_here) else span
+    return cut if cut >= max(3.0, shaft.half) else 0.0
+
+
+def _middle(
+    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], yuv: NDArray[np.uint8], shaft: Shaft
+) -> tuple[float, Array]:
+    """The shaft's width (anomaly pixels per pixel of length) and colour (median YUV of its
+    anomalies within a pixel of its axis that are not shaded: the core, not the edges blurred
+    into the ring) in its middle third, away from the vanes and the ends."""
+    span = float(np.linalg.norm(shaft.ends[1] - shaft.ends[0]))
+    mask = anomaly.astype(bool)
+    t, d = _along(mask, shaft)
+    on = (d <= shaft.half) & (t >= span / 3) & (t <= 2 * span / 3)
+    v, x = np.nonzero(mask)
+    lit = on & (d <= 1.0) & ~shaded[v, x]
+    pick = lit if lit.any() else on
+    colour = np.median(yuv[v[pick], x[pick]].astype(float), axis=0) if pick.any() else np.zeros(3)
+    return float(on.sum()) / max(span / 3, 1.0), colour
+
+
+def caps_a_shaft(
+    contour: Array,
+    classes: NDArray[np.uint8],
+    offset: Array,
+    g_m: Array,
+    face_radius: float,
+    face_px: float,
+) -> bool:
+    """Whether a tip-coloured blob (its contour, photo pixels) is a coloured nock on the end of
+    a shaft rather than a tip the shaft pierces [ours].
+
+    A shaft enters the face at a tip's centre and is drawn over it, so its anomalies reach into
+    the blob and part of the blob lies alongside them; a nock caps the shaft's far end, so the
+    shaft stops at the blob's edge and the whole blob lies beyond it. The shaft is the longest
+    straight line of non-tip anomalies near the blob (within 30 % of the face's radius) that
+    ends at it; without one the blob stays a tip. ``classes`` is the class map of the region
+    whose corner is ``offset``; ``g_m`` maps photo pixels to the plane (metres)."""
+    from archer.vision.render import TIP
+
+    centre = contour.mean(axis=0)
+    size = float(np.ptp(contour, axis=0).max()) / 2 + 1  # the blob's radius, pixels
+    reach = int(max(20, 0.3 * face_px))
+    (x0, y0), (h, w) = (centre - offset).astype(int) - reach, classes.shape
+    xa, ya, xb, yb = max(x0, 0), max(y0, 0), min(x0 + 2 * reach, w), min(y0 + 2 * reach, h)
+    if xb - xa < 8 or yb - ya < 8:
+        return False
+    vv, uu = np.mgrid[ya:yb, xa:xb]
+    corner = offset + np.array([xa, ya], float)
+    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()] + offset)
+    radius = np.hypot(*plane.T).reshape(uu.shape)
+    ring = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
+    zone = 0.1 * face_radius
+    band = (
+        np.abs(radius - zone * np.clip(np.rint(radius / zone), 1, 10)) < 2.5 * face_radius / face_px
     )
+    window = classes[ya:yb, xa:xb]
+    mask = ((window != ring) & (window != TIP) & (radius < 0.985 * face_radius) & ~band).astype(
+        np.uint8
+    )
+    to_face = np.diag([1 / face_radius, 1 / face_radius, 1.0]) @ g_m
+    shift = np.array([[1.0, 0, corner[0]], [0, 1.0, corner[1]], [0, 0, 1.0]])
+    u = _leaving(mask, centre - corner, size, face_px, to_face @ shift)
+    if u is None:
+        return False
+    v, x = np.nonzero(mask)
+    rel = np.c_[x, v].astype(float) - (centre - corner)
+    t, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+    start = t[(d <= 1.5) & (t >= -size) & (t <= size + 4)]
+    if not len(start):
+        return False
+    alongside = (contour - centre) @ u > float(start.min()) + 1.0
+    return bool(alongside.mean() < NOCK_ALONGSIDE)
+
+
+def _leaving(
+    mask: NDArray[np.uint8], centre: Array, size: float, face_px: float, to_face: Array
+) -> Array | None:
+    """The direction (unit, away from ``centre``) of the longest straight line of ``mask``,
+    not a ring's arc (``to_face``: its pixels → face radii), that ends within ``size`` + 4
+    pixels of ``centre`` and points at it; ``None`` if none."""
+    length = max(8, int(0.06 * face_px))
+    lines = cv2.HoughLinesP(
+        mask * 255, 1, np.pi / 360, threshold=length, minLineLength=length, maxLineGap=6
+    )
+    if lines is None:
+        return None
+    seg = _drop_arcs(np.asarray(lines, float).reshape(-1, 4), to_face)
+    seg = seg[np.argsort(-np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]))]
+    for a, b in zip(seg[:, :2], seg[:, 2:], strict=True):
+        near, far = (a, b) if np.linalg.norm(a - centre) < np.linalg.norm(b - centre) else (b, a)
+        u = (far - near) / max(float(np.linalg.norm(far - near)), 1e-9)
+        off = abs(float((centre - near) @ np.array([-u[1], u[0]])))
+        if np.linalg.norm(near - centre) <= size + 4 and off <= size / 2 + 2:
+            return u
+    return None
