@@ -55,6 +55,7 @@ from archer.vision.face import (
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
 from archer.vision.shaft import (
     Entry,
+    Region,
     Scene,
     anomalies,
     caps_a_shaft,
@@ -425,10 +426,16 @@ def detect(
         if b.is_tip(
             config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
         )
-        and not caps_a_shaft(
-            b.pixels, face.classes, np.array([x0, y0], float), g_m, r, face.face_px
-        )
     ]
+    if face.colours is not None:  # a coloured nock on a shaft's far end is no tip
+        region = Region(face.classes, face.yuv, np.array([x0, y0], float), _ring_yuv(face.colours))
+        scene = _scene(img, face, g_m, config)
+        tip_px = [config.tip_diameter / max(b.pixel, 1e-9) for b in tips]
+        tips = [
+            b
+            for b, n in zip(tips, tip_px, strict=True)
+            if not caps_a_shaft(b.pixels, region, scene, n)
+        ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
@@ -494,13 +501,11 @@ def _from_shaft(
     if new is not None:
         anomaly &= new.astype(np.uint8)
     ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
-    means = np.array([face.colours.means[face.colours.classes == k][0] for k in range(1, 6)])
+    means = _ring_yuv(face.colours)
     expected = np.where((radius < 0.985 * r)[..., None], means[ring - 1], background)
     shaded = shaded_rings(face.yuv, expected)
     offset = np.array([x0, y0], float)
-    scene = Scene(
-        g_m, r, face.face_px, (img.shape[1], img.shape[0]), tip_coloured(face.classes, offset)
-    )
+    scene = _scene(img, face, g_m, config)
     entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
@@ -535,6 +540,18 @@ def _from_shaft(
         predicted_error=sigma,
         notes=tuple(notes),
     )
+
+
+def _ring_yuv(colours: PhotoColours) -> Array:
+    """The five ring colours' means (YUV), gold … white."""
+    return np.array([colours.means[colours.classes == k][0] for k in range(1, 6)])
+
+
+def _scene(img: NDArray[np.uint8], face: Face, g_m: Array, config: DetectorConfig) -> Scene:
+    """What the shaft's cues know of the photo (:class:`archer.vision.shaft.Scene`)."""
+    offset = np.array(face.box[:2], float)
+    size = (img.shape[1], img.shape[0])
+    return Scene(g_m, config.face_radius, face.face_px, size, tip_coloured(face.classes, offset))
 
 
 SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]

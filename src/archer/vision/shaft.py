@@ -28,18 +28,17 @@ from numpy.typing import NDArray
 from archer._validation import Array
 from archer.vision.errors import ArrowNotFound, MultipleArrows
 from archer.vision.face import to_plane
-from archer.vision.pose import camera_pose, focal_from_plane, lean_angle
+from archer.vision.pose import Pose, camera_pose, focal_from_plane, lean_angle
 
 MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ours]
 LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
 VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
 SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
-# A blob less than this share of whose outline lies alongside the shaft (past the shaft's end)
-# caps it: a nock; a tip the shaft pierces has about half its outline alongside [ours].
-NOCK_ALONGSIDE = 0.2
 # Focal lengths tried when the face is seen too square-on to measure f, in image widths: a
 # phone's wide lens (0.8) to a long zoom (12) [ours].
 FOCAL_RANGE = (0.6, 1.0, 2.0, 4.0, 8.0, 12.0)
+SMALL_TIP_PX = 8.0  # a tip narrower than this, blurred, is as wide as a near nock [ours]
+MIN_TILT_DEG = 8.0  # a face seen more square-on than this leaves the focal length loose [ours]
 
 
 @dataclass(frozen=True)
@@ -388,6 +387,17 @@ class Scene:
     nocks: Array
 
 
+@dataclass(frozen=True, eq=False)
+class Region:
+    """The region of the photo the detector classified: its class map, YUV pixels, corner in
+    the photo, and the five ring colours (mean YUV, gold … white)."""
+
+    classes: NDArray[np.uint8]
+    yuv: NDArray[np.uint8]
+    offset: Array
+    ring_yuv: Array
+
+
 def _edge_cue(shaft: Shaft, scene: Scene) -> int | None:
     """The end that is not at the face's rim or the photo's edge, when only one is."""
     w, h = scene.image_size
@@ -434,19 +444,34 @@ def _shadow_cue(shaft: Shaft) -> int | None:
     return int(np.argmax(shaft.shadow)) if shaft.shadow.sum() == 1 else None
 
 
+def poses(g_m: Array, image_size: tuple[int, int]) -> list[Pose]:
+    """The camera poses the face allows: for its focal length estimate −20 % to +25 % where
+    the face is seen at least :data:`MIN_TILT_DEG` off square-on (the estimate is then within
+    ±6 % on the renderer's typical set, ±16 % at worst [ours]), else for each of
+    :data:`FOCAL_RANGE`."""
+    w, h = image_size
+    principal = np.array([(w - 1) / 2, (h - 1) / 2])
+    to_image = np.asarray(np.linalg.inv(g_m), float)
+    f = focal_from_plane(to_image, principal)
+    tilt = _tilt(camera_pose(to_image, principal, f)) if f is not None else 0.0
+    if f is None or tilt < MIN_TILT_DEG:
+        return [camera_pose(to_image, principal, k * w) for k in FOCAL_RANGE]
+    spread = (0.9, 1.0, 1.1) if tilt >= 2 * MIN_TILT_DEG else (0.8, 1.0, 1.25)
+    return [camera_pose(to_image, principal, k * f) for k in spread]
+
+
+def _tilt(pose: Pose) -> float:
+    """Angle between the face's normal and the camera's optical axis, degrees."""
+    return float(np.degrees(np.arccos(min(abs(float(pose.rotation[2, 2])), 1.0))))
+
+
 def _geometry_cue(shaft: Shaft, scene: Scene) -> int | None:
     """The end from which a shaft leaning at most :data:`MAX_LEAN_DEG` can reach the other
     end's pixel while from the other it needs :data:`LEAN_MARGIN_DEG` more, for every focal
     length the face allows (its estimate ±30 %, or :data:`FOCAL_RANGE` seen square-on)."""
-    w, h = scene.image_size
-    principal = np.array([(w - 1) / 2, (h - 1) / 2])
-    to_image = np.asarray(np.linalg.inv(scene.g_m), float)
-    f = focal_from_plane(to_image, principal)
-    focals = [0.7 * f, f, 1.4 * f] if f is not None else [k * w for k in FOCAL_RANGE]
     plane = to_plane(scene.g_m, shaft.ends)
     votes = set()
-    for focal in focals:
-        pose = camera_pose(to_image, principal, focal)
+    for pose in poses(scene.g_m, scene.image_size):
         lean = [lean_angle(pose, plane[i], shaft.ends[1 - i]) for i in (0, 1)]
         best = int(np.argmin(lean))
         if lean[best] > MAX_LEAN_DEG or lean[1 - best] < lean[best] + LEAN_MARGIN_DEG:
@@ -574,25 +599,22 @@ def _middle(
     return float(on.sum()) / max(span / 3, 1.0), colour
 
 
-def caps_a_shaft(
-    contour: Array,
-    classes: NDArray[np.uint8],
-    offset: Array,
-    g_m: Array,
-    face_radius: float,
-    face_px: float,
-) -> bool:
+def caps_a_shaft(contour: Array, region: Region, scene: Scene, tip_px: float) -> bool:
     """Whether a tip-coloured blob (its contour, photo pixels) is a coloured nock on the end of
-    a shaft rather than a tip the shaft pierces [ours].
+    a shaft rather than a tip on the face [ours].
 
-    A shaft enters the face at a tip's centre and is drawn over it, so its anomalies reach into
-    the blob and part of the blob lies alongside them; a nock caps the shaft's far end, so the
-    shaft stops at the blob's edge and the whole blob lies beyond it. The shaft is the longest
-    straight line of non-tip anomalies near the blob (within 30 % of the face's radius) that
-    ends at it; without one the blob stays a tip. ``classes`` is the class map of the region
-    whose corner is ``offset``; ``g_m`` maps photo pixels to the plane (metres)."""
+    A shaft leaves the blob when a straight line of non-tip anomalies near it (within 30 % of
+    the face's radius, not a ring's arc, not shaded ring colours: the shadow leaves a tip
+    too) ends at it and points at it. From a tip the shaft goes out towards the camera,
+    leaning at most ~30° from the face's normal; a line that no shaft from the blob leaning up
+    to :data:`MAX_LEAN_DEG` + :data:`LEAN_MARGIN_DEG` could make, for any focal length the
+    face allows (:func:`poses`), runs the other way: from the entry to a nock. Where the tip
+    spans fewer than :data:`SMALL_TIP_PX` pixels (``tip_px``) its width no longer tells it from
+    a nock, and a line needing more than :data:`MAX_LEAN_DEG` already makes it one."""
     from archer.vision.render import TIP
 
+    g_m, face_radius, face_px = scene.g_m, scene.face_radius, scene.face_px
+    classes, offset = region.classes, region.offset
     centre = contour.mean(axis=0)
     size = float(np.ptp(contour, axis=0).max()) / 2 + 1  # the blob's radius, pixels
     reach = int(max(20, 0.3 * face_px))
@@ -606,26 +628,22 @@ def caps_a_shaft(
     radius = np.hypot(*plane.T).reshape(uu.shape)
     ring = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
     zone = 0.1 * face_radius
-    band = (
-        np.abs(radius - zone * np.clip(np.rint(radius / zone), 1, 10)) < 2.5 * face_radius / face_px
-    )
+    line = zone * np.clip(np.rint(radius / zone), 1, 10)
+    band = np.abs(radius - line) < 2.5 * face_radius / face_px
     window = classes[ya:yb, xa:xb]
-    mask = ((window != ring) & (window != TIP) & (radius < 0.985 * face_radius) & ~band).astype(
-        np.uint8
-    )
+    shade = shaded_rings(region.yuv[ya:yb, xa:xb], region.ring_yuv[ring - 1])
+    keep = (window != ring) & (window != TIP) & (radius < 0.985 * face_radius) & ~band & ~shade
+    mask = keep.astype(np.uint8)
     to_face = np.diag([1 / face_radius, 1 / face_radius, 1.0]) @ g_m
     shift = np.array([[1.0, 0, corner[0]], [0, 1.0, corner[1]], [0, 0, 1.0]])
     u = _leaving(mask, centre - corner, size, face_px, to_face @ shift)
     if u is None:
         return False
-    v, x = np.nonzero(mask)
-    rel = np.c_[x, v].astype(float) - (centre - corner)
-    t, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
-    start = t[(d <= 1.5) & (t >= -size) & (t <= size + 4)]
-    if not len(start):
-        return False
-    alongside = (contour - centre) @ u > float(start.min()) + 1.0
-    return bool(alongside.mean() < NOCK_ALONGSIDE)
+    entry = to_plane(g_m, centre[None])[0]
+    far = centre + reach * u
+    lean = min(lean_angle(pose, entry, far) for pose in poses(g_m, scene.image_size))
+    small = tip_px < SMALL_TIP_PX
+    return lean > MAX_LEAN_DEG + LEAN_MARGIN_DEG or (small and lean > MAX_LEAN_DEG)
 
 
 def _leaving(
