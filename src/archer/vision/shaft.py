@@ -237,6 +237,27 @@ def _lines(
     return sorted(lines, key=lambda line: -line.length)
 
 
+def _refine(
+    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], line: _Line, half: float, gap: float
+) -> _Line:
+    """The line fitted (least squares, OpenCV's ``fitLine``) to the anomalies that are not
+    shaded within ``half`` of it in the middle 60 % of its run — the shaft's axis, not the edge
+    a Hough segment may follow, its shadow or the vanes at its end — with its run of
+    anomalies found again along it."""
+    v, x = np.nonzero(anomaly.astype(bool) & ~shaded)
+    pts = np.c_[x, v].astype(float)
+    rel = pts - line.p0
+    t, d = rel @ line.u, np.abs(rel @ np.array([-line.u[1], line.u[0]]))
+    lo, hi = line.run[0] + 0.2 * line.length, line.run[1] - 0.2 * line.length
+    core = pts[(d <= half) & (t >= lo) & (t <= hi)]
+    if len(core) < 5:
+        return line
+    fit = cv2.fitLine(core.astype(np.float32), cv2.DIST_L2, 0, 0.01, 0.01).ravel()
+    u, p0 = np.asarray(fit[:2], float), np.asarray(fit[2:], float)
+    u = u if u @ line.u >= 0 else -u
+    return _Line(p0, u, _run(anomaly, p0, u, half, gap), line.shaded)
+
+
 def find_shaft(
     anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], to_face: Array, face_px: float
 ) -> Shaft:
@@ -260,7 +281,7 @@ def find_shaft(
     best = shafts[0]
     if best.length < max(int(0.08 * face_px), 10):
         raise ArrowNotFound("no arrow on the face: the shaft's line is too short to follow")
-    ends = best.ends()
+    ends = _refine(anomaly, shaded, best, half, gap).ends()
     reach = max(0.06 * face_px, 3 * half)
     shadow = np.zeros(2, bool)
     for line in lines:
