@@ -54,10 +54,12 @@ from archer.vision.face import (
 )
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
 from archer.vision.shaft import (
+    SMALL_TIP_PX,
     Entry,
     Region,
     Scene,
     anomalies,
+    at_nock_end,
     caps_a_shaft,
     find_shaft_entry,
     off_face,
@@ -435,6 +437,7 @@ def detect(
             b
             for b, n in zip(tips, tip_px, strict=True)
             if not caps_a_shaft(b.pixels, region, scene, n)
+            and not _small_tip_on_a_nock(b, img, face, g_m, config, new)
         ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
@@ -487,24 +490,9 @@ def _from_shaft(
     new: NDArray[np.bool_] | None,
 ) -> Detection:
     """The hit where the shaft enters the face (an arrow without a coloured tip)."""
-    assert face.colours is not None
-    x0, y0, x1, y1 = face.box
-    vv, uu = np.mgrid[y0:y1, x0:x1]
-    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
-    radius = np.hypot(*plane.T).reshape(uu.shape)
     r = config.face_radius
-    pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
-    line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
-    band = np.abs(radius - line) < 2.5 * pixel
-    around, background = off_face(face.yuv, radius, band, r)
-    anomaly = anomalies(face.classes, radius, band, r) | around
-    if new is not None:
-        anomaly &= new.astype(np.uint8)
-    ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
-    means = _ring_yuv(face.colours)
-    expected = np.where((radius < 0.985 * r)[..., None], means[ring - 1], background)
-    shaded = shaded_rings(face.yuv, expected)
-    offset = np.array([x0, y0], float)
+    anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    offset = np.array(face.box[:2], float)
     scene = _scene(img, face, g_m, config)
     entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
     _check_entry_visible(face, entry, g_m, config)
@@ -539,6 +527,51 @@ def _from_shaft(
         orientation=orientation.source,
         predicted_error=sigma,
         notes=tuple(notes),
+    )
+
+
+def _shaft_maps(
+    face: Face, g_m: Array, config: DetectorConfig, new: NDArray[np.bool_] | None
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+    """The face's region's anomalies (on the face and around it, only the changed pixels with a
+    previous photo) and its shaded ring colours (:mod:`archer.vision.shaft`)."""
+    assert face.colours is not None
+    x0, y0, x1, y1 = face.box
+    vv, uu = np.mgrid[y0:y1, x0:x1]
+    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
+    radius = np.hypot(*plane.T).reshape(uu.shape)
+    r = config.face_radius
+    pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
+    line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
+    band = np.abs(radius - line) < 2.5 * pixel
+    around, background = off_face(face.yuv, radius, band, r)
+    anomaly = anomalies(face.classes, radius, band, r) | around
+    if new is not None:
+        anomaly &= new.astype(np.uint8)
+    ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
+    expected = np.where(
+        (radius < 0.985 * r)[..., None], _ring_yuv(face.colours)[ring - 1], background
+    )
+    return anomaly, shaded_rings(face.yuv, expected)
+
+
+def _small_tip_on_a_nock(
+    blob: Blob,
+    img: NDArray[np.uint8],
+    face: Face,
+    g_m: Array,
+    config: DetectorConfig,
+    new: NDArray[np.bool_] | None,
+) -> bool:
+    """Whether a tip candidate too small to be told from a nock by its width (fewer than
+    :data:`archer.vision.shaft.SMALL_TIP_PX` pixels across) sits at the end of the face's shaft
+    that its cues other than colour call the nock end."""
+    if config.tip_diameter / max(blob.pixel, 1e-9) >= SMALL_TIP_PX:
+        return False
+    anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    offset = np.array(face.box[:2], float)
+    return at_nock_end(
+        blob.pixels.mean(axis=0), anomaly, shaded, offset, _scene(img, face, g_m, config)
     )
 
 

@@ -554,6 +554,32 @@ def find_shaft_entry(
     )
 
 
+def at_nock_end(
+    centre: Array,
+    anomaly: NDArray[np.uint8],
+    shaded: NDArray[np.bool_],
+    offset: Array,
+    scene: Scene,
+) -> bool:
+    """Whether ``centre`` (photo pixels) lies at an end of the face's shaft that its cues other
+    than colour (:func:`entry_cues`: edge, vanes, shadow, geometry) agree is the nock end; no
+    shaft, or no such agreement, is no."""
+    to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
+    shift = np.array([[1.0, 0, offset[0]], [0, 1.0, offset[1]], [0, 0, 1.0]])
+    try:
+        found = find_shaft(anomaly, shaded, to_face @ shift, scene.face_px)
+    except (ArrowNotFound, MultipleArrows):
+        return False
+    shaft = Shaft(found.ends + offset, found.half, found.widths, found.shadow, found.continues)
+    near = np.linalg.norm(shaft.ends - centre, axis=1)
+    end = int(np.argmin(near))
+    if near[end] > max(6.0, 3 * shaft.half):
+        return False
+    bare = Scene(scene.g_m, scene.face_radius, scene.face_px, scene.image_size, np.zeros((0, 2)))
+    told = set(entry_cues(shaft, bare).values())
+    return told == {1 - end}
+
+
 def _entry_end(cues: dict[str, int]) -> int:
     """The end the cues tell, or a refusal when none does or they disagree."""
     ends = set(cues.values())
