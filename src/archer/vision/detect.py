@@ -53,6 +53,7 @@ from archer.vision.face import (
     to_plane,
 )
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
+from archer.vision.render import TIP
 from archer.vision.shaft import (
     SMALL_TIP_PX,
     Entry,
@@ -569,6 +570,7 @@ def _small_tip_on_a_nock(
     if config.tip_diameter / max(blob.pixel, 1e-9) >= SMALL_TIP_PX:
         return False
     anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    anomaly &= (face.classes != TIP).astype(np.uint8)
     offset = np.array(face.box[:2], float)
     return at_nock_end(
         blob.pixels.mean(axis=0), anomaly, shaded, offset, _scene(img, face, g_m, config)

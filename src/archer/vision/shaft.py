@@ -561,9 +561,10 @@ def at_nock_end(
     offset: Array,
     scene: Scene,
 ) -> bool:
-    """Whether ``centre`` (photo pixels) lies at an end of the face's shaft that its cues other
-    than colour (:func:`entry_cues`: edge, vanes, shadow, geometry) agree is the nock end; no
-    shaft, or no such agreement, is no."""
+    """Whether ``centre`` (photo pixels) lies at an end of the face's shaft (one at least
+    twice its reach long) that its cues other than colour (:func:`entry_cues`: edge, vanes,
+    shadow, geometry) call the nock end, none the other way; no shaft is no. ``anomaly``
+    should leave the tip-coloured pixels out (a blob's own width is not vanes)."""
     to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
     shift = np.array([[1.0, 0, offset[0]], [0, 1.0, offset[1]], [0, 0, 1.0]])
     try:
@@ -573,11 +574,11 @@ def at_nock_end(
     shaft = Shaft(found.ends + offset, found.half, found.widths, found.shadow, found.continues)
     near = np.linalg.norm(shaft.ends - centre, axis=1)
     end = int(np.argmin(near))
-    if near[end] > max(6.0, 3 * shaft.half):
+    reach = max(6.0, 3 * shaft.half)
+    if near[end] > reach or near[1 - end] < 2 * reach:  # at one end of a shaft longer than it
         return False
     bare = Scene(scene.g_m, scene.face_radius, scene.face_px, scene.image_size, np.zeros((0, 2)))
-    told = set(entry_cues(shaft, bare).values())
-    return told == {1 - end}
+    return set(entry_cues(shaft, bare).values()) == {1 - end}
 
 
 def _entry_end(cues: dict[str, int]) -> int:
