@@ -1,0 +1,240 @@
+"""Arrows without a coloured tip: the shaft's entry, the cues that tell it from the nock end,
+and the nocks that must not pass for tips (docs/vision.md, item 6 of "How it works").
+
+Each rule has a test that fails when the rule is taken out (the comments say which)."""
+
+import zlib
+
+import numpy as np
+import pytest
+
+from archer.vision import ArrowNotFound, DetectorConfig, detect
+from archer.vision.render import Arrow, Camera, Conditions, Scene, render
+from archer.vision.scenes import SETS, make_sample
+from archer.vision.shaft import (
+    Entry,
+    Shaft,
+    _other_line,
+    _shaded_tail,
+    entry_cues,
+    find_shaft,
+    off_face,
+    poses,
+    shaded_rings,
+)
+from archer.vision.shaft import Scene as Cues
+from archer.vision.shaft import _Line as Line
+
+BROWN, BLACK, BLUE = (150, 110, 70), (40, 40, 45), (40, 40, 200)
+LIGHT = Conditions(shadow=0.3, light_direction=(1.0, 0.4, -0.6))
+
+
+def _shot(style, position, direction, hit, seed, shaft_rgb=BROWN):
+    """A 0.6 m face on paper, a 55 cm arrow leaning ~18° from the normal, with its shadow."""
+    scene = Scene(
+        distance=10.0,
+        face_diameter=0.6,
+        paper_size=0.66,
+        arrow=Arrow(style=style, length=0.55, shaft_rgb=shaft_rgb, vane_rgb=BLUE),
+    )
+    camera = Camera(position=position, look_at=(10.0, 0.0, 0.0), focal_px=900.0)
+    return render(
+        hit, scene=scene, camera=camera, conditions=LIGHT, arrow_directions=direction, seed=seed
+    )
+
+
+@pytest.mark.parametrize(
+    ("style", "position", "direction", "hit", "seed"),
+    [
+        ("nock", (8.3, 0.7, -0.2), (1.0, 0.25, -0.2), (0.2, 0.1), 1),
+        ("plain", (8.3, 0.7, -0.2), (1.0, 0.25, -0.2), (0.2, 0.1), 2),
+        ("plain", (8.0, -0.6, 0.4), (1.0, -0.3, 0.1), (-0.08, 0.03), 3),
+        ("nock", (8.0, -0.6, 0.4), (1.0, -0.3, 0.1), (0.05, -0.06), 4),
+    ],
+)
+def test_a_shaft_without_a_coloured_tip_is_answered_where_it_enters(
+    style, position, direction, hit, seed
+):
+    """Cameras left and right of the face, shafts leaning either way, nock-coloured or plain:
+    two cues or more agree, so the entry is an answer, and within 1 cm."""
+    found = detect(
+        _shot(style, position, direction, hit, seed).image, config=DetectorConfig(face_diameter=0.6)
+    )
+    assert found.reliable and np.linalg.norm(found.hit - hit) < 0.01
+    assert "shaft enters the face" in found.notes[0] and found.tip_area_ratio == 0.0
+
+
+@pytest.mark.parametrize(
+    ("hit", "direction", "seed", "why"),
+    [
+        ((0.19, 0.03), (1.0, -0.3, 0.1), 5, "colour is that of ring colour 4"),
+        ((-0.12, -0.16), (1.0, 0.25, -0.2), 6, "goes on past the end after a gap"),
+    ],
+)
+def test_a_black_shaft_whose_entry_the_black_ring_hides_is_refused(hit, direction, seed, why):
+    """A black shaft is no anomaly on the black ring: its visible run ends at the ring, not
+    where it enters. Refused by the ring-colour check (first case: the entry on the black
+    ring) and by the run going on past its end (second: the shaft picks up again beyond)."""
+    position = (8.0, -0.6, 0.4) if seed == 5 else (8.3, 0.7, -0.2)
+    shot = _shot("nock" if seed == 5 else "plain", position, direction, hit, seed, BLACK)
+    with pytest.raises(ArrowNotFound, match=why):
+        detect(shot.image, config=DetectorConfig(face_diameter=0.6))
+
+
+def _real_arrow(i):
+    """Photo i of the renderer's ``real_arrow`` set, as the benchmark draws it."""
+    key = zlib.crc32(b"real_arrow")
+    return make_sample(SETS["real_arrow"], np.random.SeedSequence(2026, spawn_key=(key, i)))
+
+
+@pytest.mark.parametrize("i", [66, 181])
+def test_a_coloured_nock_on_a_shaft_is_not_taken_for_the_tip(i):
+    """Green nocks a few pixels across that pass the tip's size tests (a 3 cm tip spans 5.8
+    and 4.2 pixels here): photo 66's shaft leaves it the way no shaft from a tip could lean
+    (caps_a_shaft); photo 181's shaft cues call its end the nock end (_small_tip_on_a_nock).
+    Taken for tips they were 32 and 27 cm off at confidence 0.76 and 0.75."""
+    shot = _real_arrow(i)
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    try:
+        found = detect(shot.image, config=config, previous=shot.previous)
+    except ArrowNotFound:
+        return
+    assert found.tip_area_ratio == 0.0  # the shaft's entry, not a tip
+    assert not found.reliable or np.linalg.norm(found.hit - shot.hit) < 0.02
+
+
+def test_one_cue_alone_caps_the_confidence_two_lift_it(monkeypatch):
+    """The entry told by one cue is reported below 0.5; by two it may be an answer."""
+    import importlib
+
+    module = importlib.import_module("archer.vision.detect")
+    camera = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=1120.0)
+    shot = render(None, scene=Scene(distance=10.0, face_diameter=0.6), camera=camera, seed=1)
+    truth = np.array([0.05, 0.02])
+    pixel = shot.plane_to_image @ np.array([*truth, 1.0])
+    px = pixel[:2] / pixel[2]
+    monkeypatch.setattr(module, "_check_entry_visible", lambda *a, **k: None)
+    config = DetectorConfig(face_diameter=0.6, roll_deg=0.0)
+    for cues, reliable in ((("edge",), False), (("edge", "vanes"), True)):
+        entry = Entry(truth, px, px + np.array([40.0, 30.0]), 2.0, cues, np.zeros(3))
+        monkeypatch.setattr(module, "find_shaft_entry", lambda *a, e=entry, **k: e)
+        found = detect(shot.image, config=config)
+        np.testing.assert_allclose(found.hit, truth)
+        assert found.reliable is reliable
+    doubtful = Entry(
+        truth, px, px + np.array([40.0, 30.0]), 2.0, ("a", "b"), np.zeros(3), "a shadow"
+    )
+    monkeypatch.setattr(module, "find_shaft_entry", lambda *a, **k: doubtful)
+    assert not detect(shot.image, config=config).reliable  # doubt caps it too
+
+
+# ------------------------------------------------------------------ the cues, one at a time
+FACE_PX = 200.0
+G_M = np.array([[0.3 / FACE_PX, 0, -0.3], [0, -0.3 / FACE_PX, 0.3], [0, 0, 1.0]])  # square-on
+
+
+def _shaft(ends, widths=(1.0, 1.0), shadow=(False, False)):
+    return Shaft(
+        np.asarray(ends, float), 3.0, np.asarray(widths, float), np.array(shadow), np.zeros(2, bool)
+    )
+
+
+def _cues(shaft, nocks=np.zeros((0, 2)), g_m=G_M, size=(400, 400)):
+    return entry_cues(shaft, Cues(g_m, 0.3, FACE_PX, size, nocks))
+
+
+def test_an_end_at_the_rim_or_the_photo_edge_is_not_the_entry():
+    # face centre at pixel (200, 200), radius 200 pixels: end 1 lies on the rim
+    assert _cues(_shaft([[220, 230], [200, 399.0]])) == {
+        "the other end is off the face or the photo": 0
+    }
+    assert _cues(_shaft([[220, 230], [260, 250]])) == {}
+
+
+def test_a_tip_coloured_blob_at_one_end_is_the_nock():
+    cues = _cues(_shaft([[220, 230], [260, 250]]), nocks=np.array([[263.0, 251.5]]))
+    assert cues == {"a coloured nock at the other end": 0}
+    far = _cues(_shaft([[220, 230], [260, 250]]), nocks=np.array([[240.0, 300.0]]))
+    assert far == {}  # a green blob off the line is no nock of this shaft
+
+
+def test_the_wider_end_has_the_vanes_and_the_shadow_leaves_the_entry():
+    assert _cues(_shaft([[220, 230], [260, 250]], widths=(1.0, 2.0))) == {
+        "the vanes at the other end": 0
+    }
+    assert _cues(_shaft([[220, 230], [260, 250]], widths=(1.0, 1.4))) == {}
+    assert _cues(_shaft([[220, 230], [260, 250]], shadow=(False, True))) == {
+        "the shadow leaves this end": 1
+    }
+
+
+def test_a_line_from_a_shafts_end_at_an_angle_is_its_shadow():
+    ends = np.array([[100.0, 100.0], [160.0, 100.0]])
+    shadow = Line(np.array([100.0, 104.0]), np.array([0.0, 1.0]), np.array([8.0, 60.0]), 0.9)
+    assert _other_line(ends, shadow, 12.0) == 0  # points at end 0 from below
+    apart = Line(np.array([300.0, 0.0]), np.array([0.0, 1.0]), np.array([0.0, 60.0]), 0.0)
+    assert _other_line(ends, apart, 12.0) == -1
+    along = Line(np.array([150.0, 103.0]), np.array([1.0, 0.0]), np.array([0.0, 20.0]), 0.0)
+    assert _other_line(ends, along, 12.0) is None  # a vane along the shaft
+
+
+def test_the_camera_pose_tells_which_way_a_shaft_can_lean():
+    """An oblique camera and a shaft leaning 15°: seen from its true entry it needs ≤ 15°,
+    from the other end far more; the focal length comes back from the face's homography."""
+    camera = Camera(position=(7.5, -2.0, 0.8), look_at=(10.0, 0.0, 0.0), focal_px=1400.0)
+    scene = Scene(distance=10.0, face_diameter=0.6)
+    to_image = camera.plane_homography(scene)
+    g_m = np.linalg.inv(to_image)
+    entry = scene.centre + np.array([0.0, 0.1, -0.05])
+    lean = np.radians(15)
+    nock = entry + 0.6 * np.array([-np.cos(lean), np.sin(lean), 0.0])
+    ends = camera.project(np.array([entry, nock]))
+    found = poses(g_m, (camera.width, camera.height))
+    assert len(found) == 3 and abs(found[1].focal - 1400.0) < 14.0
+    cues = _cues(_shaft(ends), g_m=g_m, size=(camera.width, camera.height))
+    assert cues["the camera's pose: a shaft can lean so from this end only"] == 0
+    swapped = _cues(_shaft(ends[::-1]), g_m=g_m, size=(camera.width, camera.height))
+    assert swapped["the camera's pose: a shaft can lean so from this end only"] == 1
+
+
+def test_shadows_are_shaded_ring_colours_and_a_shaft_is_not():
+    gold = np.array([[[200, 100, 160]]], np.uint8)  # YUV
+    shadowed = np.array([[[140, 128 - 20, 128 + 22]]], np.uint8)  # 0.7 × gold's offsets
+    shaft = np.array([[[90, 160, 110]]], np.uint8)  # a blue shaft
+    ring = gold.astype(float)
+    assert shaded_rings(shadowed, ring)[0, 0] and not shaded_rings(shaft, ring)[0, 0]
+    assert not shaded_rings(gold, ring)[0, 0]  # the ring itself, lit, is no shadow
+
+
+def test_the_longest_line_that_is_not_a_shadow_is_the_shaft():
+    """Two lines from one point: the longer is all shaded (the shadow), the shorter is the
+    shaft; the shadow leaves the shaft's end (the shadow flag), it is no second arrow."""
+    mask = np.zeros((300, 300), np.uint8)
+    shaded = np.zeros((300, 300), bool)
+    mask[150:153, 60:150] = 1  # the shaft, 90 pixels
+    mask[150:270, 150:153] = 1  # the shadow, 120 pixels, downwards from the shaft's end
+    shaded[150:270, 150:153] = True
+    to_face = np.array([[1 / 150, 0, -1.0], [0, 1 / 150, -1.0], [0, 0, 1.0]])
+    shaft = find_shaft(mask, shaded, to_face, 150.0)
+    assert abs(shaft.ends[:, 1] - 151).max() < 2 and np.ptp(shaft.ends[:, 0]) > 80
+    entry = int(np.argmax(shaft.ends[:, 0]))
+    assert shaft.shadow[entry] and not shaft.shadow[1 - entry]
+
+
+def test_a_shadow_in_line_with_the_shaft_puts_its_end_in_doubt():
+    mask = np.zeros((100, 200), np.uint8)
+    shaded = np.zeros((100, 200), bool)
+    mask[50:53, 20:180] = 1
+    shaded[50:53, 140:180] = True  # the last 40 pixels towards end 1 are shadow
+    shaft = _shaft([[20.0, 51.0], [180.0, 51.0]])
+    assert _shaded_tail(mask, shaded, shaft, 1) == pytest.approx(40, abs=2)
+    assert _shaded_tail(mask, shaded, shaft, 0) == 0.0
+
+
+def test_thin_things_around_the_face_are_anomalies_texture_is_not():
+    rng = np.random.default_rng(0)
+    yuv = np.clip(rng.normal(150, 6, (200, 200, 3)), 0, 255).astype(np.uint8)  # grainy boss
+    yuv[100:102, 20:180] = (60, 128, 128)  # a dark shaft across it
+    radius = np.full((200, 200), 1.2)  # all off the face
+    found, _ = off_face(yuv, radius, np.zeros((200, 200), bool), 1.0)
+    assert found[100:102, 30:170].mean() > 0.9 and found[:90].mean() < 0.01
