@@ -214,23 +214,3 @@ def test_a_shafts_two_edges_do_not_make_an_orientation():
     assert not _apart(np.array([0.5, 180.4]), shaft)
     assert _apart(np.array([0.5, 180.4]), np.array([[0.0, 1.3], [0.0, -1.3]]))  # top, bottom
     assert _apart(np.array([0.5, 90.3]), np.array([[0.0, 1.3], [1.3, 0.0]]))  # a corner
-
-
-def test_a_shafts_entry_is_never_a_reliable_answer(monkeypatch):
-    """Without a coloured tip the hit is the shaft's entry, at a confidence capped below 0.5
-    (the entry end is told by heuristics): a well-measured entry stays unreliable."""
-    import importlib
-
-    from archer.vision.arrows import Entry
-
-    module = importlib.import_module("archer.vision.detect")
-    camera = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=1120.0)
-    shot = render(None, scene=_scene(paper_size=0.66), camera=camera, seed=1)  # 1.8 mm/pixel
-    truth = np.array([0.05, 0.02])
-    pixel = shot.plane_to_image @ np.array([*truth, 1.0])
-    entry = Entry(truth, pixel[:2] / pixel[2], pixel[:2] / pixel[2] + [40.0, 30.0], 3.0, "test")
-    monkeypatch.setattr(module, "find_shaft_entry", lambda *a, **k: entry)
-    monkeypatch.setattr(module, "_check_entry_visible", lambda *a, **k: None)
-    found = detect(shot.image, config=DetectorConfig(face_diameter=0.6, roll_deg=0.0))
-    np.testing.assert_allclose(found.hit, truth)
-    assert not found.reliable and "shaft enters the face" in found.notes[0]

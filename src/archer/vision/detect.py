@@ -448,8 +448,8 @@ def detect(
             _no_tip(blobs, search)
         try:
             return _from_shaft(img, face, g_m, orientation, config, new)
-        except ArrowNotFound as exc:
-            raise ArrowNotFound(
+        except (ArrowNotFound, MultipleArrows) as exc:
+            raise type(exc)(
                 f"no arrow tip on the face (searched within {search:.3f} m of the centre), and "
                 f"no shaft's entry: {exc}"
             ) from exc

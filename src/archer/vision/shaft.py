@@ -562,9 +562,9 @@ def at_nock_end(
     scene: Scene,
 ) -> bool:
     """Whether ``centre`` (photo pixels) lies at an end of the face's shaft (one at least
-    twice its reach long) that its cues other than colour (:func:`entry_cues`: edge, vanes,
-    shadow, geometry) call the nock end, none the other way; no shaft is no. ``anomaly``
-    should leave the tip-coloured pixels out (a blob's own width is not vanes)."""
+    twice its reach long) that two or more of its cues other than colour (:func:`entry_cues`:
+    edge, vanes, shadow, geometry), and none the other way, call the nock end; no shaft is no.
+    ``anomaly`` should leave the tip-coloured pixels out (a blob's own width is not vanes)."""
     to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
     shift = np.array([[1.0, 0, offset[0]], [0, 1.0, offset[1]], [0, 0, 1.0]])
     try:
@@ -578,7 +578,8 @@ def at_nock_end(
     if near[end] > reach or near[1 - end] < 2 * reach:  # at one end of a shaft longer than it
         return False
     bare = Scene(scene.g_m, scene.face_radius, scene.face_px, scene.image_size, np.zeros((0, 2)))
-    return set(entry_cues(shaft, bare).values()) == {1 - end}
+    told = list(entry_cues(shaft, bare).values())
+    return len(told) >= 2 and set(told) == {1 - end}
 
 
 def _entry_end(cues: dict[str, int]) -> int:
