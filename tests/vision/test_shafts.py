@@ -235,6 +235,31 @@ def test_thin_things_around_the_face_are_anomalies_texture_is_not():
     rng = np.random.default_rng(0)
     yuv = np.clip(rng.normal(150, 6, (200, 200, 3)), 0, 255).astype(np.uint8)  # grainy boss
     yuv[100:102, 20:180] = (60, 128, 128)  # a dark shaft across it
+    specks = rng.integers(0, 90, (2, 300))
+    yuv[specks[0], specks[1]] = 255  # bright single pixels: grain, not a shaft
     radius = np.full((200, 200), 1.2)  # all off the face
     found, _ = off_face(yuv, radius, np.zeros((200, 200), bool), 1.0)
     assert found[100:102, 30:170].mean() > 0.9 and found[:90].mean() < 0.01
+
+
+def test_cues_that_disagree_refuse_the_photo():
+    from archer.vision.shaft import _entry_end
+
+    assert _entry_end({"edge": 1, "vanes": 1}) == 1
+    with pytest.raises(ArrowNotFound, match="disagree"):
+        _entry_end({"edge": 1, "vanes": 0})
+    with pytest.raises(ArrowNotFound, match="cannot be told"):
+        _entry_end({})
+
+
+def test_the_shafts_line_is_refitted_to_its_axis():
+    """A Hough segment along a 5-pixel shaft's edge (2 pixels off its axis, slanted by
+    0.6°) is refitted to the axis."""
+    from archer.vision.shaft import _refine
+
+    mask = np.zeros((120, 300), np.uint8)
+    mask[58:63, 30:270] = 1  # axis: row 60
+    edge = Line(np.array([30.0, 58.0]), np.array([1.0, 0.01]), np.array([0.0, 240.0]), 0.0)
+    line = _refine(mask, np.zeros(mask.shape, bool), edge, 3.0, 6.0)
+    ends = line.ends()
+    assert np.abs(ends[:, 1] - 60.0).max() < 0.3 and np.ptp(ends[:, 0]) > 230

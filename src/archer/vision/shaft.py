@@ -33,6 +33,7 @@ from archer.vision.pose import Pose, camera_pose, focal_from_plane, lean_angle
 MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ours]
 LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
 VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
+REFITS = 3  # fits of the shaft's axis, each within half a strip of the last [ours]
 SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
 # Focal lengths tried when the face is seen too square-on to measure f, in image widths: a
 # phone's wide lens (0.8) to a long zoom (12) [ours].
@@ -242,19 +243,24 @@ def _refine(
 ) -> _Line:
     """The line fitted (least squares, OpenCV's ``fitLine``) to the anomalies that are not
     shaded within ``half`` of it in the middle 60 % of its run — the shaft's axis, not the edge
-    a Hough segment may follow, its shadow or the vanes at its end — with its run of
-    anomalies found again along it."""
+    a Hough segment may follow, its shadow or the vanes at its end — fitted again within
+    ``half`` of the first fit (the first window, off the axis, clips the shaft unevenly), with
+    its run of anomalies found again along it."""
     v, x = np.nonzero(anomaly.astype(bool) & ~shaded)
     pts = np.c_[x, v].astype(float)
-    rel = pts - line.p0
-    t, d = rel @ line.u, np.abs(rel @ np.array([-line.u[1], line.u[0]]))
     lo, hi = line.run[0] + 0.2 * line.length, line.run[1] - 0.2 * line.length
-    core = pts[(d <= half) & (t >= lo) & (t <= hi)]
-    if len(core) < 5:
-        return line
-    fit = cv2.fitLine(core.astype(np.float32), cv2.DIST_L2, 0, 0.01, 0.01).ravel()
-    u, p0 = np.asarray(fit[:2], float), np.asarray(fit[2:], float)
-    u = u if u @ line.u >= 0 else -u
+    p0, u = line.p0, line.u
+    for _ in range(REFITS):
+        rel = pts - p0
+        t, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+        core = pts[(d <= half) & (t >= lo) & (t <= hi)]
+        if len(core) < 5:
+            return line
+        fit = cv2.fitLine(core.astype(np.float32), cv2.DIST_L2, 0, 0.01, 0.01).ravel()
+        w, q0 = np.asarray(fit[:2], float), np.asarray(fit[2:], float)
+        w = w if w @ u >= 0 else -w
+        lo, hi = lo + (p0 - q0) @ w, hi + (p0 - q0) @ w  # the same stretch along the new line
+        p0, u = q0, w
     return _Line(p0, u, _run(anomaly, p0, u, half, gap), line.shaded)
 
 
