@@ -263,3 +263,17 @@ def test_the_shafts_line_is_refitted_to_its_axis():
     line = _refine(mask, np.zeros(mask.shape, bool), edge, 3.0, 6.0)
     ends = line.ends()
     assert np.abs(ends[:, 1] - 60.0).max() < 0.3 and np.ptp(ends[:, 0]) > 230
+
+
+def test_a_shaft_ending_along_a_ring_line_is_in_doubt():
+    """The bands left out along the zone lines can cut a shaft that runs along one short of
+    its entry: such an end is in doubt; one crossing the line is not."""
+    from archer.vision.shaft import _along_a_ring_line
+
+    scene = Cues(G_M, 0.3, FACE_PX, (400, 400), np.zeros((0, 2)))
+    end = np.array([200.0 + 0.9 * FACE_PX, 200.0])  # on the 0.9 R line, right of the centre
+    assert _along_a_ring_line(end, end + np.array([0.0, 60.0]), 3.0, scene)  # along the line
+    assert not _along_a_ring_line(end, end + np.array([60.0, 0.0]), 3.0, scene)  # across it
+    assert not _along_a_ring_line(
+        end - np.array([10.0, 0.0]), end + np.array([-10.0, 60.0]), 3.0, scene
+    )

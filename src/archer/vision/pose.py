@@ -2,8 +2,8 @@
 
 A pinhole camera with square pixels and its principal point at the image centre sees the plane
 through H = K [r₁ r₂ t] (plane metres → pixels, K = [[f, 0, c_u], [0, f, c_v], [0, 0, 1]]).
-r₁ ⊥ r₂ and |r₁| = |r₂| give two equations in 1/f² [Zhang 2000, §3.1, one view with the
-principal point known]; a face seen nearly square-on leaves f free (both equations vanish), so
+r₁ ⊥ r₂ and |r₁| = |r₂| give two equations in 1/f² [Z00 §2.3; one view, the principal point
+known]; a face seen nearly square-on leaves f free (both equations vanish), so
 the callers try a range of focal lengths then.
 
 A shaft sticks out of the face at its entry point P and leans at most ~30° from the normal

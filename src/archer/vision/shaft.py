@@ -33,6 +33,7 @@ from archer.vision.pose import Pose, camera_pose, focal_from_plane, lean_angle
 MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ours]
 LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
 VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
+TANGENT_DEG = 30.0  # a shaft meeting the rings at less than this runs along them [ours]
 REFITS = 3  # fits of the shaft's axis, each within half a strip of the last [ours]
 SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
 # Focal lengths tried when the face is seen too square-on to measure f, in image widths: a
@@ -548,6 +549,8 @@ def find_shaft_entry(
     cut = _shaded_tail(anomaly, shaded, found, entry)
     doubt = f"the shaft's last {cut:.0f} pixels may be its shadow, in line with it" if cut else ""
     pixel = found.ends[entry] + offset
+    if _along_a_ring_line(pixel, shaft.ends[1 - entry], found.half, scene):
+        doubt = "the shaft ends along a ring's line, whose band may hide the rest of it"
     width, colour = _middle(anomaly, shaded, yuv, found)
     return Entry(
         to_plane(scene.g_m, pixel[None])[0],
@@ -586,6 +589,18 @@ def at_nock_end(
     bare = Scene(scene.g_m, scene.face_radius, scene.face_px, scene.image_size, np.zeros((0, 2)))
     told = list(entry_cues(shaft, bare).values())
     return len(told) >= 2 and set(told) == {1 - end}
+
+
+def _along_a_ring_line(end: Array, other: Array, half: float, scene: Scene) -> bool:
+    """Whether the shaft ends within ``half`` + 3 pixels of a zone line and meets the rings
+    there at less than :data:`TANGENT_DEG` (the bands left out along the lines may cut a shaft
+    running along one short of its entry) [ours]."""
+    u = (end - other) / max(float(np.linalg.norm(end - other)), 1e-9)
+    radius = np.hypot(*to_plane(scene.g_m, np.array([end, end + u])).T) / scene.face_radius
+    per_px = 1.0 / scene.face_px  # face radii per pixel, roughly
+    zone = 0.1 * np.clip(np.rint(radius[0] / 0.1), 1, 10)
+    near = abs(radius[0] - zone) <= (half + 3) * per_px
+    return bool(near and abs(radius[1] - radius[0]) < np.sin(np.radians(TANGENT_DEG)) * per_px)
 
 
 def _entry_end(cues: dict[str, int]) -> int:
