@@ -549,7 +549,7 @@ def find_shaft_entry(
     cut = _shaded_tail(anomaly, shaded, found, entry)
     doubt = f"the shaft's last {cut:.0f} pixels may be its shadow, in line with it" if cut else ""
     pixel = found.ends[entry] + offset
-    if _along_a_ring_line(pixel, shaft.ends[1 - entry], found.half, scene):
+    if _along_a_ring_line(pixel, shaft.ends[1 - entry], scene):
         doubt = "the shaft ends along a ring's line, whose band may hide the rest of it"
     width, colour = _middle(anomaly, shaded, yuv, found)
     return Entry(
@@ -591,15 +591,15 @@ def at_nock_end(
     return len(told) >= 2 and set(told) == {1 - end}
 
 
-def _along_a_ring_line(end: Array, other: Array, half: float, scene: Scene) -> bool:
-    """Whether the shaft ends within ``half`` + 3 pixels of a zone line and meets the rings
-    there at less than :data:`TANGENT_DEG` (the bands left out along the lines may cut a shaft
-    running along one short of its entry) [ours]."""
+def _along_a_ring_line(end: Array, other: Array, scene: Scene) -> bool:
+    """Whether the shaft ends on a zone line's band (within 3.5 pixels of it) and meets the
+    rings there at less than :data:`TANGENT_DEG` (the bands left out along the lines may cut a
+    shaft running along one short of its entry) [ours]."""
     u = (end - other) / max(float(np.linalg.norm(end - other)), 1e-9)
     radius = np.hypot(*to_plane(scene.g_m, np.array([end, end + u])).T) / scene.face_radius
     per_px = 1.0 / scene.face_px  # face radii per pixel, roughly
     zone = 0.1 * np.clip(np.rint(radius[0] / 0.1), 1, 10)
-    near = abs(radius[0] - zone) <= (half + 3) * per_px
+    near = abs(radius[0] - zone) <= 3.5 * per_px
     return bool(near and abs(radius[1] - radius[0]) < np.sin(np.radians(TANGENT_DEG)) * per_px)
 
 
