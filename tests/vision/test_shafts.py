@@ -274,5 +274,5 @@ def test_a_shaft_ending_along_a_ring_line_is_in_doubt():
     end = np.array([200.0 + 0.9 * FACE_PX, 200.0])  # on the 0.9 R line, right of the centre
     assert _along_a_ring_line(end, end + np.array([0.0, 60.0]), scene)  # along the line
     assert not _along_a_ring_line(end, end + np.array([60.0, 0.0]), scene)  # across it
-    off_line = end - np.array([10.0, 0.0])  # between two lines (10 pixels apart here)
+    off_line = end - np.array([10.0, 0.0])  # midway between two lines, 20 pixels apart
     assert not _along_a_ring_line(off_line, off_line + np.array([0.0, 60.0]), scene)
