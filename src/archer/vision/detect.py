@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from archer._validation import Array, finite_array, positive
 from archer.vision.adapt import PhotoColours, Seed, fit_colours, seed_face
-from archer.vision.arrows import Blob, Entry, anomalies, changed, find_blobs, find_shaft_entry
+from archer.vision.arrows import Blob, changed, find_blobs
 from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
@@ -53,6 +53,20 @@ from archer.vision.face import (
     to_plane,
 )
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
+from archer.vision.render import TIP
+from archer.vision.shaft import (
+    SMALL_TIP_PX,
+    Entry,
+    Region,
+    Scene,
+    anomalies,
+    at_nock_end,
+    caps_a_shaft,
+    find_shaft_entry,
+    off_face,
+    shaded_rings,
+    tip_coloured,
+)
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
 SEED_SIZE = 400  # the seed works on images at most this wide [ours]
@@ -416,6 +430,16 @@ def detect(
             config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
         )
     ]
+    if face.colours is not None:  # a coloured nock on a shaft's far end is no tip
+        region = Region(face.classes, face.yuv, np.array([x0, y0], float), _ring_yuv(face.colours))
+        scene = _scene(img, face, g_m, config)
+        tip_px = [config.tip_diameter / max(b.pixel, 1e-9) for b in tips]
+        tips = [
+            b
+            for b, n in zip(tips, tip_px, strict=True)
+            if not caps_a_shaft(b.pixels, region, scene, n)
+            and not _small_tip_on_a_nock(b, img, face, g_m, config, new)
+        ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
@@ -424,8 +448,8 @@ def detect(
             _no_tip(blobs, search)
         try:
             return _from_shaft(img, face, g_m, orientation, config, new)
-        except ArrowNotFound as exc:
-            raise ArrowNotFound(
+        except (ArrowNotFound, MultipleArrows) as exc:
+            raise type(exc)(
                 f"no arrow tip on the face (searched within {search:.3f} m of the centre), and "
                 f"no shaft's entry: {exc}"
             ) from exc
@@ -467,21 +491,11 @@ def _from_shaft(
     new: NDArray[np.bool_] | None,
 ) -> Detection:
     """The hit where the shaft enters the face (an arrow without a coloured tip)."""
-    assert face.colours is not None
-    x0, y0, x1, y1 = face.box
-    vv, uu = np.mgrid[y0:y1, x0:x1]
-    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
-    radius = np.hypot(*plane.T).reshape(uu.shape)
     r = config.face_radius
-    pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
-    line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
-    band = np.abs(radius - line) < 2.5 * pixel
-    anomaly = anomalies(face.classes, radius, band, r)
-    if new is not None:
-        anomaly &= new.astype(np.uint8)
-    entry = find_shaft_entry(
-        anomaly, np.array([x0, y0], float), g_m, face.face_px, r, (img.shape[1], img.shape[0])
-    )
+    anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    offset = np.array(face.box[:2], float)
+    scene = _scene(img, face, g_m, config)
+    entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
     radius_hit = float(np.hypot(*hit))
@@ -489,17 +503,18 @@ def _from_shaft(
         raise ArrowOffFace(radius_hit, config.accept_radius)
     here = _metres_per_pixel(g_m, entry.pixel)
     rings = RING_SHARE * face.rms * r * (1 + radius_hit / r)
-    shaft = here * (1.0 + entry.width_px / 2)
+    shaft = here * (1.0 + entry.width_px / 2)  # the silhouette's end: blur and its cap
     roll = radius_hit * np.radians(orientation.sigma_deg)
     sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2))
-    notes = [
-        f"no coloured tip: the hit is where the shaft enters the face ({entry.reason}); telling "
-        f"the entry end from the nock end is not yet sure enough for confidence "
-        f"{config.low_confidence}, so the confidence is capped below it"
-    ]
+    told = "; ".join(entry.cues)
+    notes = [f"no coloured tip: the hit is where the shaft enters the face ({told})"]
+    confidence = confidence_score(sigma)
+    if not entry.agreed:
+        why = entry.doubt or "only one cue told the shaft's entry end from its nock end"
+        notes.append(f"{why}: the confidence is capped below {config.low_confidence}")
+        confidence = min(confidence, SHAFT_CONFIDENCE_CAP * config.low_confidence)
     if not orientation.measured:
         notes.append(_level_note(orientation, roll))
-    confidence = min(confidence_score(sigma), SHAFT_CONFIDENCE_CAP * config.low_confidence)
     return Detection(
         hit=hit,
         confidence=confidence,
@@ -516,32 +531,89 @@ def _from_shaft(
     )
 
 
+def _shaft_maps(
+    face: Face, g_m: Array, config: DetectorConfig, new: NDArray[np.bool_] | None
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+    """The face's region's anomalies (on the face and around it, only the changed pixels with a
+    previous photo) and its shaded ring colours (:mod:`archer.vision.shaft`)."""
+    assert face.colours is not None
+    x0, y0, x1, y1 = face.box
+    vv, uu = np.mgrid[y0:y1, x0:x1]
+    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
+    radius = np.hypot(*plane.T).reshape(uu.shape)
+    r = config.face_radius
+    pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
+    line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
+    band = np.abs(radius - line) < 2.5 * pixel
+    around, background = off_face(face.yuv, radius, band, r)
+    anomaly = anomalies(face.classes, radius, band, r) | around
+    if new is not None:
+        anomaly &= new.astype(np.uint8)
+    ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
+    expected = np.where(
+        (radius < 0.985 * r)[..., None], _ring_yuv(face.colours)[ring - 1], background
+    )
+    return anomaly, shaded_rings(face.yuv, expected)
+
+
+def _small_tip_on_a_nock(
+    blob: Blob,
+    img: NDArray[np.uint8],
+    face: Face,
+    g_m: Array,
+    config: DetectorConfig,
+    new: NDArray[np.bool_] | None,
+) -> bool:
+    """Whether a tip candidate too small to be told from a nock by its width (fewer than
+    :data:`archer.vision.shaft.SMALL_TIP_PX` pixels across) sits at the end of the face's shaft
+    that its cues other than colour call the nock end."""
+    if config.tip_diameter / max(blob.pixel, 1e-9) >= SMALL_TIP_PX:
+        return False
+    anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    anomaly &= (face.classes != TIP).astype(np.uint8)
+    offset = np.array(face.box[:2], float)
+    return at_nock_end(
+        blob.pixels.mean(axis=0), anomaly, shaded, offset, _scene(img, face, g_m, config)
+    )
+
+
+def _ring_yuv(colours: PhotoColours) -> Array:
+    """The five ring colours' means (YUV), gold … white."""
+    return np.array([colours.means[colours.classes == k][0] for k in range(1, 6)])
+
+
+def _scene(img: NDArray[np.uint8], face: Face, g_m: Array, config: DetectorConfig) -> Scene:
+    """What the shaft's cues know of the photo (:class:`archer.vision.shaft.Scene`)."""
+    offset = np.array(face.box[:2], float)
+    size = (img.shape[1], img.shape[0])
+    return Scene(g_m, config.face_radius, face.face_px, size, tip_coloured(face.classes, offset))
+
+
 SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]
-# On the renderer's real_arrow set one shaft in three answers was the wrong end (56 mm off):
-# a shaft's entry is reported, never as reliable [ours, benchmarks/bench_vision.py].
+# A shaft's entry told by one cue alone is reported below the answer bar: single cues pick the
+# wrong end too often to answer on [ours, benchmarks/bench_vision.py].
 SHAFT_CONFIDENCE_CAP = 0.9
 
 
 def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> None:
-    """Refuse when the shaft ends on a ring of its own colour: its entry is hidden there."""
+    """Refuse when the shaft may go on unseen past its end (a shaft on a ring of its own colour
+    is no anomaly): a ring within a few pixels past the end (the boundary's band and a blurred
+    edge) has the shaft's colour, or one nearer it than the ring it ends on."""
     assert face.colours is not None
-    x0, y0 = face.box[:2]
     direction = np.asarray(entry.pixel - entry.other_end, float)
     direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
-    beyond = entry.pixel + (2 + entry.width_px) * direction
-    where = to_plane(g_m, beyond[None])[0]
-    ring = int(np.clip(np.ceil(np.hypot(*where) / (0.2 * config.face_radius)), 1, 5))
-    steps = np.linspace(0.0, 1.0, 12)[1:-1]
-    along = entry.pixel[None] + steps[:, None] * (entry.other_end - entry.pixel)[None]
-    u = np.clip(np.rint(along[:, 0] - x0).astype(int), 0, face.yuv.shape[1] - 1)
-    v = np.clip(np.rint(along[:, 1] - y0).astype(int), 0, face.yuv.shape[0] - 1)
-    shaft = np.median(face.yuv[v, u].astype(float), axis=0)
-    i = np.flatnonzero(face.colours.classes == ring)
-    if len(i) and face.colours.mahalanobis2(shaft[None])[0, i[0]] < 25:
-        raise ArrowNotFound(
-            "no arrow tip on the face, and the shaft's entry point is hidden: the shaft has the "
-            f"colour of ring colour {ring}, where it ends"
-        )
+    steps = np.arange(-1.0, 5.0) * (2 + entry.width_px / 2)  # the first one inside the shaft
+    where = to_plane(g_m, entry.pixel[None] + steps[:, None] * direction[None])
+    rings = np.clip(np.ceil(np.hypot(*where.T) / (0.2 * config.face_radius)), 1, 5).astype(int)
+    d2 = face.colours.mahalanobis2(entry.colour[None])[0]
+    ring_d2 = {int(c): float(d2[i]) for i, c in enumerate(face.colours.classes)}
+    on = ring_d2.get(int(rings[0]), np.inf)
+    for past in sorted(set(rings[1:].tolist())):
+        if ring_d2.get(past, np.inf) < max(25.0, on if past != rings[0] else 25.0):
+            raise ArrowNotFound(
+                "no arrow tip on the face, and the shaft's entry point may be hidden: the "
+                f"shaft's colour is that of ring colour {past}, just past its end"
+            )
 
 
 def _level_note(orientation: Orientation, roll: float) -> str:
