@@ -84,6 +84,7 @@ def test_the_pending_theta_is_stored_and_shown_again_until_recorded(tmp_path):
     with Session.open(path) as s:
         assert np.array_equal(first, s.next_theta())
         assert s.pending_trial == 1 and s.trials == [] and s.best is None
+        assert s.config["learner"] == "robust_archer"  # the recommended learner by default
 
 
 def test_a_reopened_session_continues_bit_identically(tmp_path):
@@ -256,7 +257,7 @@ def test_bad_session_arguments_are_refused_and_leave_no_file(tmp_path):
         Session.create(path, learner="cmaes")
     with pytest.raises(ValueError, match="theta0 contains a non-finite value"):
         Session.create(path, theta0=[1.0, np.nan])
-    with pytest.raises(TypeError, match="has no field 'n_bets'; valid fields: n_best"):
+    with pytest.raises(TypeError, match="has no field 'n_bets'; valid fields: scale"):
         Session.create(path, n_bets=3)
     with pytest.raises(FileNotFoundError, match="no session journal"):
         Session.open(path)

@@ -67,7 +67,7 @@ def test_each_trial_is_stored_once_and_one_state_in_all(tmp_path):
     grow; a full block is never rewritten."""
     path = tmp_path / "s.archer.db"
     sizes = {}
-    with Session.create(path, seed=2) as s:
+    with Session.create(path, "archer", seed=2) as s:
         for n in range(1, 301):
             s.record(shoot(s.next_theta()))
             if n in (10, 300):
@@ -99,7 +99,7 @@ def test_a_journal_of_format_1_is_refused_with_one_line_then_upgraded(tmp_path, 
     assert code == 0 and "5 trials" in out, err
     assert (tmp_path / "old.archer.db.format1").read_bytes() == before
     straight = tmp_path / "new.archer.db"
-    with Session.create(straight, seed=3) as s:
+    with Session.create(straight, "archer", seed=3) as s:
         for _ in range(5):
             s.record(shoot(s.next_theta()))
     assert dump(path) == dump(straight)
@@ -122,7 +122,7 @@ def test_a_journal_of_format_2_is_refused_then_upgraded_to_the_same_session(tmp_
     assert cli("session", "upgrade", str(path))[0] == 0
     assert (tmp_path / "two.archer.db.format2").read_bytes() == before
     straight = tmp_path / "new.archer.db"
-    with Session.create(straight, seed=3) as s:
+    with Session.create(straight, "archer", seed=3) as s:
         for _ in range(7):
             s.record(shoot(s.next_theta()))
     assert dump(path) == dump(straight)

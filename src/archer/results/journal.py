@@ -133,7 +133,7 @@ class Session:
     def create(
         cls,
         path: str | os.PathLike[str],
-        learner: str | type[Learner] = "archer",
+        learner: str | type[Learner] = "robust_archer",
         theta0: ArrayLike | None = None,
         target: ArrayLike | None = None,
         seed: int | None = None,
