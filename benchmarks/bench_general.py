@@ -111,6 +111,7 @@ def draw(data: dict[float, dict[str, list[float]]], learners: list[str], path: P
             ax.plot(BUDGETS, rows[name], marker="o", label=name)
         ax.set_xscale("log")
         ax.set_xticks(BUDGETS, [str(b) for b in BUDGETS])
+        ax.set_xticks([], minor=True)
         ax.set_title(f"τ = {tau:g}")
         ax.set_xlabel("budget α (simplex gradients)")
         ax.grid(alpha=0.3)

@@ -5,8 +5,8 @@
     PYTHONPATH=src python benchmarks/bench_journal.py --learner archer  # one learner
 
 For each learner (by default the published ARCHER and robust ARCHER, the default of
-``Session.create`` and ``archer session start``; seed 0, the noise-free paper task) and each size N, a
-journal of N − K trials is written directly (what N − K records would have written: the
+``Session.create`` and ``archer session start``; seed 0, the noise-free paper task) and each
+size N, a journal of N − K trials is written directly (what N − K records would have written: the
 journal's blocks of trials plus the pending learner state; checked against a journal of real
 records at the smallest size), then K more trials are recorded through ``Session.record`` in a
 fresh ``Session.open`` each, as the ``archer session record`` command does. Prints one table:
