@@ -13,9 +13,9 @@ off. Part 2 bins the confidence of every detection against the fraction within 2
 calibration curve; ``--figure`` writes it). Part 3 times :func:`detect` alone on decoded arrays
 at 640×480 and 1280×960. Part 4 measures the peak resident memory of ``archer vision
 calibrate`` on 4, 16 and 64 rendered photos, each in its own process (``--calibration``).
-Part 5 runs ``--sessions`` ARCHER sessions (stop at the first measured hit within 5 cm, at most
-60 shots) with simulator feedback and through the camera (``run_camera_session``, 1280×960
-photos with the typical set's imaging conditions).
+Part 5 runs ``--sessions`` sessions of ``--learner`` (default robust ARCHER; stop at the first
+measured hit within 5 cm, at most 60 shots) with simulator feedback and through the camera
+(``run_camera_session``, 1280×960 photos with the typical set's imaging conditions).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 from joblib import Parallel, delayed
 
-from archer import ARCHER, ArcheryTask, run_session
+from archer import ArcheryTask, run_session
+from archer.learners.registry import make_learner
 from archer.runs.camera import run_camera_session
 from archer.vision import DetectorConfig, VisionError, detect
 from archer.vision.scenes import SET_NAMES, SETS, make_sample
@@ -215,13 +216,15 @@ def calibration_memory(counts: list[int]) -> None:
     print(f"\nload average after: {os.getloadavg()[0]:.2f}")
 
 
-def one_session(seed: int) -> dict[str, object]:
-    """First hits of the numeric and the closed loop for ARCHER seed ``seed``."""
+def one_session(seed: int, learner: str) -> dict[str, object]:
+    """First hits of the numeric and the closed loop for ``learner`` with seed ``seed``."""
     task = ArcheryTask()
-    numeric = run_session(task, ARCHER(task.theta0, seed=seed), trials=60, stop_within=0.05)
+    numeric = run_session(
+        task, make_learner(learner, task.theta0, seed=seed), trials=60, stop_within=0.05
+    )
     closed = run_camera_session(
         task,
-        ARCHER(task.theta0, seed=seed),
+        make_learner(learner, task.theta0, seed=seed),
         trials=60,
         stop_within=0.05,
         seed=np.random.SeedSequence(seed, spawn_key=(1,)),
@@ -235,9 +238,9 @@ def one_session(seed: int) -> dict[str, object]:
     }
 
 
-def sessions(n: int, jobs: int) -> None:
-    res = Parallel(n_jobs=jobs)(delayed(one_session)(s) for s in range(n))
-    print(f"\n## The closed loop: first hit within 5 cm, ARCHER, {n} sessions (60 shots max)\n")
+def sessions(n: int, jobs: int, learner: str) -> None:
+    res = Parallel(n_jobs=jobs)(delayed(one_session)(s, learner) for s in range(n))
+    print(f"\n## The closed loop: first hit within 5 cm, {learner}, {n} sessions (60 shots max)\n")
     print("| loop | solved % | median | mean (solved) |\n|---|---:|---:|---:|")
     for label, key in (
         ("numeric (simulator feedback)", "numeric"),
@@ -262,6 +265,7 @@ def main() -> None:
     parser.add_argument("--images", type=int, default=200, help="photos per set")
     parser.add_argument("--timed", type=int, default=30, help="photos timed per size")
     parser.add_argument("--sessions", type=int, default=100)
+    parser.add_argument("--learner", default="robust_archer", help="the closed loop's learner")
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--figure", default=None, help="write the calibration curve here")
     parser.add_argument("--compare", default=None, help="time this src folder's detect too")
@@ -284,7 +288,7 @@ def main() -> None:
     if args.calibration:
         calibration_memory([int(n) for n in args.calibration.split(",")])
     if args.sessions:
-        sessions(args.sessions, args.jobs)
+        sessions(args.sessions, args.jobs, args.learner)
 
 
 if __name__ == "__main__":

@@ -108,6 +108,15 @@ def test_demo_runs_a_short_session(tmp_path, capsys):
     assert out.count("\n") >= 5 and "stopped:" in out
 
 
+def test_demo_runs_the_recommended_learner_unless_told_another(capsys):
+    default = run(capsys, "demo", "--trials", "2", "--seed", "1")[1]
+    robust = run(capsys, "demo", "--trials", "2", "--seed", "1", "--learner", "robust_archer")[1]
+    published = run(capsys, "demo", "--trials", "2", "--seed", "1", "--learner", "archer")[1]
+    assert default == robust and published != robust
+    code, _, err = run(capsys, "demo", "--trials", "2", "--learner", "nope")
+    assert code == 1 and "unknown learner 'nope'" in err
+
+
 def test_without_opencv_the_error_names_the_extra():
     env = {**os.environ, "PYTHONPATH": SRC}
     block = "import sys; sys.modules['cv2'] = None; "

@@ -1,5 +1,5 @@
 """``archer vision ...``: render labelled test photos, calibrate the colour models, detect a hit,
-and run a whole ARCHER session whose every feedback comes from a photo.
+and run a whole learning session whose every feedback comes from a photo.
 
 OpenCV is imported only when a command runs, so ``archer`` works without the ``vision`` extra.
 """
@@ -14,6 +14,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from archer.learners.registry import learner_names
 from archer.results.export import atomic_write, atomic_write_bytes
 
 app = typer.Typer(
@@ -235,7 +236,11 @@ def demo_cmd(
     trials: Annotated[
         int, typer.Option(help="Shots to fire (shots without a measurement count).")
     ] = 30,
-    seed: Annotated[int, typer.Option(help="Seed of ARCHER and of the photos.")] = 0,
+    seed: Annotated[int, typer.Option(help="Seed of the learner and of the photos.")] = 0,
+    learner: Annotated[
+        str,
+        typer.Option(help="A learner of the registry: " + ", ".join(learner_names()) + "."),
+    ] = "robust_archer",
     stop_within: Annotated[
         float, typer.Option(help="Stop at the first measured hit this close, m.")
     ] = 0.05,
@@ -245,16 +250,16 @@ def demo_cmd(
         typer.Option(help="Colour models from calibrate (default: adapted to each photo)."),
     ] = None,
 ) -> None:
-    """A whole ARCHER session where every feedback is measured in a rendered photo."""
-    from archer import ARCHER, ArcheryTask
+    """A whole learning session where every feedback is measured in a rendered photo."""
+    from archer import ArcheryTask
+    from archer.learners.registry import make_learner
     from archer.runs.camera import run_camera_session
     from archer.vision.colour import ColourModel
 
     task = ArcheryTask()
-    learner = ARCHER(task.theta0, seed=seed)
     result = run_camera_session(
         task,
-        learner,
+        make_learner(learner, task.theta0, seed=seed),
         trials=trials,
         stop_within=stop_within,
         model=ColourModel.load(model) if model else None,
