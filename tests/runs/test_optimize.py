@@ -92,3 +92,18 @@ def test_the_example_runs_as_a_script():
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "stop: within" in done.stdout and "archer" in done.stdout.splitlines()[-2]
+
+
+def test_a_step_per_component_solves_a_badly_scaled_theta():
+    """examples/badly_scaled.py: θ scaled by (10³, 1, 10⁻³, 10); one scale for all misses."""
+    path = ROOT / "examples" / "badly_scaled.py"
+    spec = importlib.util.spec_from_file_location("badly_scaled", path)
+    assert spec is not None and spec.loader is not None
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    from archer.runs.seeds import session_seeds
+
+    seeds = session_seeds(0, "map4x4_scaled", 0)
+    assert example.first_hit(seeds.task, seeds.learner, per_component=False) is None
+    hit = example.first_hit(seeds.task, seeds.learner, per_component=True)
+    assert hit is not None and hit <= 20

@@ -1,0 +1,60 @@
+"""θ in mixed units: tell robust ARCHER one step per component.
+
+The general study's ``map4x4_scaled`` is a smooth map R⁴ → R⁴ whose θ is scaled by
+D = (10³, 1, 10⁻³, 10): a step of 1 in θ₁ does what a step of 10⁻⁶ does in θ₃. With one step
+for every component (the default scale 0.1·max(‖θ₀‖∞, 1)), the learner probes θ₃ a million
+times too far. Told ``scale=D * s`` it works as on the unscaled map.
+
+Run it: ``python examples/badly_scaled.py`` (``--sessions N``). Prints, for the default scale and
+the per-component one, the first trial of each session within the task's radius (200 trials;
+``none`` if not within them) and the mean (an unsolved session counts as 201).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from archer.learners.robust import RobustARCHER
+from archer.runs.seeds import session_seeds
+from archer.tasks.presets import make_task
+
+TRIALS = 200
+D = np.array([1e3, 1.0, 1e-3, 10.0])  # the preset's scales
+
+
+def first_hit(
+    task_seed: np.random.SeedSequence, learner_seed: np.random.SeedSequence, per_component: bool
+) -> int | None:
+    """The first trial within the task's success radius, or None."""
+    task = make_task("map4x4_scaled", task_seed)
+    unscaled = task.theta0 / D
+    scale = D * 0.1 * max(float(np.max(np.abs(unscaled))), 1.0) if per_component else None
+    learner = RobustARCHER(task.theta0, target=np.zeros(4), seed=learner_seed, scale=scale)
+    for trial in range(1, TRIALS + 1):
+        theta = learner.ask()
+        feedback = task.evaluate(theta).feedback
+        learner.tell(theta, feedback)
+        if np.linalg.norm(feedback) < task.success_radius:
+            return trial
+    return None
+
+
+def main() -> None:
+    """Both scales on the same sessions."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sessions", type=int, default=10)
+    args = parser.parse_args()
+    for label, per_component in (("default scale", False), ("scale = D * s", True)):
+        hits = []
+        for i in range(args.sessions):
+            seeds = session_seeds(0, "map4x4_scaled", i)
+            hits.append(first_hit(seeds.task, seeds.learner, per_component))
+        mean = np.mean([TRIALS + 1 if h is None else h for h in hits])
+        shown = " ".join("none" if h is None else str(h) for h in hits)
+        print(f"{label:<14} first hits: {shown}; mean {mean:.1f}")
+
+
+if __name__ == "__main__":
+    main()
