@@ -56,6 +56,19 @@ def test_select_keeps_named_entries_and_refuses_unknown_ones():
         select(load_study("benchmark"), tasks=["moon"])
 
 
+def test_select_takes_a_learner_by_its_label_too():
+    general = load_study("general")
+    both = select(general, learners=["dfols"])
+    assert [e.get("label", e["name"]) for e in both["learners"]] == ["dfols", "dfols_own_rhobeg"]
+    own = select(general, learners=["dfols_own_rhobeg", "robust_archer"])
+    assert [e.get("label", e["name"]) for e in own["learners"]] == [
+        "robust_archer",
+        "dfols_own_rhobeg",
+    ]
+    with pytest.raises(ValueError, match=r"choose from robust_archer, dfols, dfols_own_rhobeg, "):
+        select(general, learners=["dfols_own"])
+
+
 def test_noisy_cells_are_told_the_noise_but_judged_on_the_truth(tmp_path):
     store = tmp_path / "b.sqlite"
     sweep(small("benchmark", learners=["archer", "power"], tasks=["obs_1cm"]), store, n_jobs=1)

@@ -38,21 +38,29 @@ def select(
     learners: Sequence[str] = (),
     tasks: Sequence[str] = (),
 ) -> dict[str, Any]:
-    """Keep only the named learners (by ``name``) and tasks (by ``preset``), if any are named.
+    """Keep only the named learners and tasks, if any are named.
+
+    A learner is kept when its ``name`` or its ``label`` is named (``"dfols"`` keeps every
+    DFO-LS entry, ``"dfols_own_rhobeg"`` the one with that label); a task by its ``preset`` or
+    its ``label``.
 
     Raises:
-        ValueError: a name that is not in the study, listing the study's names.
+        ValueError: a name that is not in the study, listing the study's names and labels.
     """
     out = dict(config)
     for key, field, wanted in (("learners", "name", learners), ("tasks", "preset", tasks)):
         if not wanted:
             continue
-        known = [entry[field] for entry in config[key]]
+
+        def names(entry: dict[str, Any], field: str = field) -> set[str]:
+            return {entry[field], entry.get("label", entry[field])}
+
+        known = list(dict.fromkeys(n for entry in config[key] for n in sorted(names(entry))))
         unknown = [w for w in wanted if w not in known]
         if unknown:
             raise ValueError(
                 f"study {config['name']!r} has no {key[:-1]} {unknown[0]!r}; "
                 f"choose from {', '.join(known)}"
             )
-        out[key] = [entry for entry in config[key] if entry[field] in wanted]
+        out[key] = [entry for entry in config[key] if names(entry) & set(wanted)]
     return out
