@@ -87,6 +87,34 @@ def _real_arrow(i):
     return make_sample(SETS["real_arrow"], np.random.SeedSequence(2026, spawn_key=(key, i)))
 
 
+def test_a_thin_shaft_that_would_blend_into_the_next_ring_is_refused():
+    """Photo 8: a grey shaft 2.2 pixels wide on the black ring, its visible run ending at the
+    white ring. Its colour measured on black (mixed with black) is 6.4σ from white, but on
+    white it would mix with white and pass for it: the shaft goes on unseen, 3 cm further.
+    Without the mixing (its measured colour alone) it was answered 3 cm off at 0.54."""
+    shot = _real_arrow(8)
+    with pytest.raises(ArrowNotFound, match="colour is that of ring colour 5"):
+        detect(
+            shot.image,
+            config=DetectorConfig(face_diameter=shot.face_diameter),
+            previous=shot.previous,
+        )
+
+
+@pytest.mark.parametrize("i", [4, 47])
+def test_a_shaft_whose_colour_stands_out_on_the_next_ring_is_answered(i):
+    """Photos 4 and 47: shafts 6.9 and 6.5 pixels wide (their cores unmixed), far from the
+    colour of the ring past their end (24σ and 12σ). Refused while any ring past the end that
+    was nearer their colour than the ring they end on counted as hiding them."""
+    shot = _real_arrow(i)
+    found = detect(
+        shot.image,
+        config=DetectorConfig(face_diameter=shot.face_diameter),
+        previous=shot.previous,
+    )
+    assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01
+
+
 @pytest.mark.parametrize("i", [66, 181])
 def test_a_coloured_nock_on_a_shaft_is_not_taken_for_the_tip(i):
     """Green nocks a few pixels across that pass the tip's size tests (a 3 cm tip spans 5.8

@@ -595,21 +595,39 @@ SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meet
 SHAFT_CONFIDENCE_CAP = 0.9
 
 
+HIDDEN_CHI2 = 25.0  # a colour this close (squared Mahalanobis) to a ring's may pass for it [ours]
+
+
 def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> None:
     """Refuse when the shaft may go on unseen past its end (a shaft on a ring of its own colour
-    is no anomaly): a ring within a few pixels past the end (the boundary's band and a blurred
-    edge) has the shaft's colour, or one nearer it than the ring it ends on."""
+    is no anomaly): on a ring within a few pixels past the end (the boundary's band and a
+    blurred edge) the shaft's pixels would pass for that ring's colour.
+
+    A thin shaft's pixels mix its colour with the ring's behind it, so its colour measured on
+    the ring it ends on (``entry.colour``) is not what it would show on the next ring. A shaft
+    whose anomalies are w pixels wide is about w − 1 pixels wide (a pixel of blurred edge) and
+    covers at least β = min(1, (w − 1)/2) of the pixel on its axis; the colour it shows on ring
+    ``past`` is then c + (1 − β)(m_past − m_on) for some β between that and 1 (c its measured
+    colour, m the rings' means) [ours]. The entry is hidden when any of these lies within
+    :data:`HIDDEN_CHI2` of the ring's Gaussian."""
     assert face.colours is not None
     direction = np.asarray(entry.pixel - entry.other_end, float)
     direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
     steps = np.arange(-1.0, 5.0) * (2 + entry.width_px / 2)  # the first one inside the shaft
     where = to_plane(g_m, entry.pixel[None] + steps[:, None] * direction[None])
     rings = np.clip(np.ceil(np.hypot(*where.T) / (0.2 * config.face_radius)), 1, 5).astype(int)
-    d2 = face.colours.mahalanobis2(entry.colour[None])[0]
-    ring_d2 = {int(c): float(d2[i]) for i, c in enumerate(face.colours.classes)}
-    on = ring_d2.get(int(rings[0]), np.inf)
+    index = {int(c): i for i, c in enumerate(face.colours.classes)}
+    means = face.colours.means
+    on = int(rings[0])
+    least = float(np.clip((entry.width_px - 1) / 2, 0.25, 1.0))
+    cover = np.linspace(least, 1.0, 8)
     for past in sorted(set(rings[1:].tolist())):
-        if ring_d2.get(past, np.inf) < max(25.0, on if past != rings[0] else 25.0):
+        if past not in index:
+            continue
+        shown = entry.colour[None].astype(float)
+        if past != on and on in index:
+            shown = shown + (1 - cover)[:, None] * (means[index[past]] - means[index[on]])[None]
+        if face.colours.mahalanobis2(shown)[:, index[past]].min() < HIDDEN_CHI2:
             raise ArrowNotFound(
                 "no arrow tip on the face, and the shaft's entry point may be hidden: the "
                 f"shaft's colour is that of ring colour {past}, just past its end"
