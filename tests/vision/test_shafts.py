@@ -196,6 +196,17 @@ def test_the_wider_end_has_the_vanes_and_the_shadow_leaves_the_entry():
     }
 
 
+def test_the_vanes_tell_nothing_when_an_end_is_cut_at_the_rim():
+    """With one end on the rim the run's end thirds are not the arrow's ends (the fletching
+    may be out of view) and past the rim anomalies come from another test: a wider end there
+    is no vane cue (it was; on real_arrow photos 21, 32 and 52 it called the true entry the
+    nock end against the edge, the nock and the pose)."""
+    cut = _cues(_shaft([[220, 230], [200, 399.0]], widths=(2.0, 1.0)))
+    assert cut == {"the other end is off the face or the photo": 0}
+    uncut = _cues(_shaft([[220, 230], [200, 330.0]], widths=(2.0, 1.0)))
+    assert uncut == {"the vanes at the other end": 1}
+
+
 def test_a_line_from_a_shafts_end_at_an_angle_is_its_shadow():
     ends = np.array([[100.0, 100.0], [160.0, 100.0]])
     shadow = Line(np.array([100.0, 104.0]), np.array([0.0, 1.0]), np.array([8.0, 60.0]), 0.9)

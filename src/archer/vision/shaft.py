@@ -426,15 +426,21 @@ class Region:
     ring_yuv: Array
 
 
-def _edge_cue(shaft: Shaft, scene: Scene) -> int | None:
-    """The end that is not at the face's rim or the photo's edge, when only one is."""
+def _cut_ends(shaft: Shaft, scene: Scene) -> NDArray[np.bool_]:
+    """Whether each end is at the face's rim or the photo's edge (where the shaft leaves the
+    picture of the face)."""
     w, h = scene.image_size
     plane = to_plane(scene.g_m, shaft.ends)
     rim_gap = scene.face_radius - np.hypot(*plane.T)  # metres inside the rim
     mpp = scene.face_radius / scene.face_px
     at_rim = rim_gap < (shaft.half + 4) * mpp
     at_edge = np.min(np.c_[shaft.ends, w - 1 - shaft.ends[:, 0], h - 1 - shaft.ends[:, 1]], 1) < 3
-    cut = at_rim | at_edge
+    return np.asarray(at_rim | at_edge, bool)
+
+
+def _edge_cue(shaft: Shaft, scene: Scene) -> int | None:
+    """The end that is not at the face's rim or the photo's edge, when only one is."""
+    cut = _cut_ends(shaft, scene)
     return int(np.argmin(cut)) if cut.sum() == 1 else None
 
 
@@ -459,8 +465,14 @@ def _nock_cue(shaft: Shaft, scene: Scene) -> int | None:
     return int(np.argmin(at)) if at.sum() == 1 else None
 
 
-def _vane_cue(shaft: Shaft) -> int | None:
-    """The narrower end, when the other is :data:`VANE_RATIO` times wider (the vanes)."""
+def _vane_cue(shaft: Shaft, scene: Scene) -> int | None:
+    """The narrower end, when the other is :data:`VANE_RATIO` times wider (the vanes); no
+    answer when an end is cut at the face's rim or the photo's edge: the run's end thirds are
+    then not the arrow's two ends (the fletching may be out of view), and past the rim the
+    anomalies come from another test (thin things on the boss) whose widths do not compare
+    with the face's [ours]."""
+    if _cut_ends(shaft, scene).any():
+        return None
     lo, hi = shaft.widths
     if max(lo, hi) > VANE_RATIO * max(min(lo, hi), 1e-9):
         return int(np.argmin(shaft.widths))
@@ -513,7 +525,7 @@ def entry_cues(shaft: Shaft, scene: Scene) -> dict[str, int]:
     cues = {
         "the other end is off the face or the photo": _edge_cue(shaft, scene),
         "a coloured nock at the other end": _nock_cue(shaft, scene),
-        "the vanes at the other end": _vane_cue(shaft),
+        "the vanes at the other end": _vane_cue(shaft, scene),
         "the shadow leaves this end": _shadow_cue(shaft),
         "the camera's pose: a shaft can lean so from this end only": _geometry_cue(shaft, scene),
     }
