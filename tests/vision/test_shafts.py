@@ -207,6 +207,16 @@ def test_the_vanes_tell_nothing_when_an_end_is_cut_at_the_rim():
     assert uncut == {"the vanes at the other end": 1}
 
 
+def test_a_shadow_at_an_end_cut_at_the_rim_tells_nothing():
+    """Where the shaft leaves the face its shadow may leave it beside it: a line at the cut
+    end is no shadow cue (it was; on real_arrow photos 18 and 71 it called the cut end the
+    entry against the edge and the pose). At an uncut end it still is."""
+    cut = _cues(_shaft([[220, 230], [200, 399.0]], shadow=(False, True)))
+    assert cut == {"the other end is off the face or the photo": 0}
+    uncut = _cues(_shaft([[220, 230], [200, 330.0]], shadow=(False, True)))
+    assert uncut == {"the shadow leaves this end": 1}
+
+
 def test_a_line_from_a_shafts_end_at_an_angle_is_its_shadow():
     ends = np.array([[100.0, 100.0], [160.0, 100.0]])
     shadow = Line(np.array([100.0, 104.0]), np.array([0.0, 1.0]), np.array([8.0, 60.0]), 0.9)

@@ -479,9 +479,12 @@ def _vane_cue(shaft: Shaft, scene: Scene) -> int | None:
     return None
 
 
-def _shadow_cue(shaft: Shaft) -> int | None:
-    """The end another line leaves at an angle (the shadow starts at the entry)."""
-    return int(np.argmax(shaft.shadow)) if shaft.shadow.sum() == 1 else None
+def _shadow_cue(shaft: Shaft, scene: Scene) -> int | None:
+    """The end another line leaves at an angle (the shadow starts at the entry). A line at an
+    end cut at the face's rim or the photo's edge tells nothing: that end is no end of the
+    arrow, and where the shaft leaves the face its shadow may leave it beside it [ours]."""
+    shadow = shaft.shadow & ~_cut_ends(shaft, scene)
+    return int(np.argmax(shadow)) if shadow.sum() == 1 else None
 
 
 def poses(g_m: Array, image_size: tuple[int, int]) -> list[Pose]:
@@ -526,7 +529,7 @@ def entry_cues(shaft: Shaft, scene: Scene) -> dict[str, int]:
         "the other end is off the face or the photo": _edge_cue(shaft, scene),
         "a coloured nock at the other end": _nock_cue(shaft, scene),
         "the vanes at the other end": _vane_cue(shaft, scene),
-        "the shadow leaves this end": _shadow_cue(shaft),
+        "the shadow leaves this end": _shadow_cue(shaft, scene),
         "the camera's pose: a shaft can lean so from this end only": _geometry_cue(shaft, scene),
     }
     return {name: end for name, end in cues.items() if end is not None}
