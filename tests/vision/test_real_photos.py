@@ -214,3 +214,44 @@ def test_a_shafts_two_edges_do_not_make_an_orientation():
     assert not _apart(np.array([0.5, 180.4]), shaft)
     assert _apart(np.array([0.5, 180.4]), np.array([[0.0, 1.3], [0.0, -1.3]]))  # top, bottom
     assert _apart(np.array([0.5, 90.3]), np.array([[0.0, 1.3], [1.3, 0.0]]))  # a corner
+
+
+def test_the_pieces_of_one_edge_are_fitted_together():
+    """A boss's edge broken into short pieces whose own angles scatter by a degree or two
+    (straw, pixels) comes back as one edge with the edge's angle; two parallel edges stay
+    two (join_pieces)."""
+    from archer.vision.orientation import join_pieces
+
+    rng = np.random.default_rng(7)
+    angle = np.radians(1.0)
+    u, n = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
+    starts = np.arange(8) * 0.25 - 1.0
+    origin = np.array([0.0, 1.4])
+    a = origin + starts[:, None] * u + rng.uniform(-0.004, 0.004, 8)[:, None] * n
+    b = origin + (starts + 0.2)[:, None] * u + rng.uniform(-0.004, 0.004, 8)[:, None] * n
+    pieces = np.degrees(np.arctan2(*(b - a)[:, ::-1].T))
+    assert np.abs(pieces - 1.0).max() > 0.6  # the tolerance of from_edges
+    d, mid, length = join_pieces(a, b)
+    assert len(d) == 1 and abs(np.degrees(np.arctan2(d[0, 1], d[0, 0])) - 1.0) < 0.2
+    assert length[0] == pytest.approx(np.hypot(*(b - a).T).sum())
+    assert abs(float((mid[0] - origin) @ n)) < 0.004  # on the edge
+    other = a - 0.3 * n, b - 0.3 * n  # a parallel edge 0.3 face radii away
+    d2, _, _ = join_pieces(np.r_[a, other[0]], np.r_[b, other[1]])
+    assert len(d2) == 2
+
+
+def test_a_straw_boss_edge_in_pieces_gives_the_orientation():
+    """Photo 61 of the typical set: the straw boss's edges come out of the line segment
+    detector in pieces 0.2–0.6 face radii long, 0.5–2.6° off the plane's axes; the camera's
+    roll is 1.7°. Joined, the edges give it (the hit within 5 mm, an answer); piece by piece
+    no direction won and a level camera was assumed (confidence 0.06, 1 cm off)."""
+    import zlib
+
+    from archer.vision.scenes import SETS, make_sample
+
+    key = zlib.crc32(b"typical")
+    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, 61)))
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    found = detect(shot.image, config=config, previous=shot.previous)
+    assert found.orientation == "boss or paper edges"
+    assert found.reliable and _error(found, shot.hit) < 0.005

@@ -98,6 +98,64 @@ def from_marker(gray: NDArray[np.uint8], g: Array) -> Orientation | None:
     return Orientation(float(np.median(angles)), "ArUco marker", 0.3)
 
 
+PIECE_ANGLE_DEG = 3.0  # pieces of one edge point within this of each other [ours]
+PIECE_OFFSET = 0.02  # and lie within this of one line, face radii [ours]
+
+
+def join_pieces(a: Array, b: Array) -> tuple[Array, Array, Array]:
+    """Segments (ends ``a`` → ``b`` on the plane, face radii) joined into the straight edges
+    they are pieces of: each edge's direction (a vector as long as its pieces together), its
+    middle and that length.
+
+    A line segment detector breaks an edge wherever a boss's straw or a printer's grain
+    interrupts it, and a piece a few tens of pixels long has its angle only to a degree or two;
+    the edge is one straight line, so its pieces are fitted together. An edge grows from its
+    longest piece, the nearest piece first: a piece joins it when it lies along the line fitted
+    to the edge's pieces so far (their ends weighted by their lengths: total least squares),
+    within :data:`PIECE_ANGLE_DEG` and :data:`PIECE_OFFSET`; each piece is short next to the
+    gap it bridges, so the line it is held to is already that of the pieces beside it [ours]."""
+    d = b - a
+    length = np.hypot(*d.T)
+    unit = d / np.maximum(length, 1e-12)[:, None]
+    mid = (a + b) / 2
+    left = [int(i) for i in np.argsort(-length)]
+    dirs, mids, lengths = [], [], []
+    while left:
+        group = [left.pop(0)]
+        centre, u = mid[group[0]], unit[group[0]]
+        grown = True
+        while grown and left:
+            grown = False
+            near = np.linalg.norm(mid[left][:, None] - mid[group][None], axis=2).min(axis=1)
+            for k in np.argsort(near):
+                i = left[int(k)]
+                normal = np.array([-u[1], u[0]])
+                off = np.abs(np.array([a[i] - centre, b[i] - centre]) @ normal).max()
+                aligned = abs(float(unit[i] @ u)) >= np.cos(np.radians(PIECE_ANGLE_DEG))
+                if aligned and off <= PIECE_OFFSET:
+                    group.append(left.pop(int(k)))
+                    centre, u = _fit_line(a[group], b[group], d[group[0]])
+                    grown = True
+                    break
+        total = float(length[group].sum())
+        dirs.append(total * u)
+        mids.append(centre)
+        lengths.append(total)
+    return np.reshape(dirs, (-1, 2)), np.reshape(mids, (-1, 2)), np.asarray(lengths, float)
+
+
+def _fit_line(a: Array, b: Array, lead: Array) -> tuple[Array, Array]:
+    """The line through segments' ends weighted by the segments' lengths (total least
+    squares): its centre and unit direction, pointing along ``lead``."""
+    ends = np.r_[a, b]
+    length = np.hypot(*(b - a).T)
+    weight = np.r_[length, length]
+    centre = np.average(ends, axis=0, weights=weight)
+    rel = ends - centre
+    u = np.linalg.eigh((rel * weight[:, None]).T @ rel)[1][:, -1]
+    return centre, (u if u @ lead >= 0 else -u)
+
+
 def from_edges(
     gray: NDArray[np.uint8],
     g: Array,
@@ -110,10 +168,11 @@ def from_edges(
     """The rotation that makes the straight edges around the face axis-aligned, or ``None``.
 
     Line segments (OpenCV's line segment detector) outside the face, within three face radii,
-    mapped to the plane, give their directions modulo 90°; the direction with the most plane
-    length within ±``tolerance_deg`` wins if it lies within ±``max_deg``, holds at least
-    ``min_length`` face radii of edges and half the length of all segments in that range, and
-    comes from two edges (:func:`_apart`) [ours].
+    mapped to the plane and joined into the edges they are pieces of (:func:`join_pieces`),
+    give their directions modulo 90°; the direction with the most plane length within
+    ±``tolerance_deg`` wins if it lies within ±``max_deg``, holds at least ``min_length`` face
+    radii of edges and half the length of all edges in that range, and comes from two edges
+    (:func:`_apart`) [ours].
 
     Args:
         gray: the photo, grey.
@@ -131,8 +190,7 @@ def from_edges(
     a, b = to_plane(g, seg[:, :2]), to_plane(g, seg[:, 2:])
     ra, rb = np.hypot(*a.T), np.hypot(*b.T)
     keep = (ra > 1.03) & (rb > 1.03) & (ra < 3) & (rb < 3)
-    d, mid = (b - a)[keep], ((a + b) / 2)[keep]
-    length = np.hypot(*d.T)
+    d, mid, length = join_pieces(a[keep], b[keep])
     raw = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
     dev = (raw + 45) % 90 - 45
     ok = np.abs(dev) <= max_deg
