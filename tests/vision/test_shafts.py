@@ -8,7 +8,7 @@ import zlib
 import numpy as np
 import pytest
 
-from archer.vision import ArrowNotFound, DetectorConfig, detect
+from archer.vision import ArrowNotFound, DetectorConfig, MultipleArrows, detect
 from archer.vision.render import Arrow, Camera, Conditions, Scene, render
 from archer.vision.scenes import SETS, make_sample
 from archer.vision.shaft import (
@@ -325,3 +325,24 @@ def test_a_shaft_ending_along_a_ring_line_is_in_doubt():
     assert not _along_a_ring_line(end, end + np.array([60.0, 0.0]), scene)  # across it
     off_line = end - np.array([10.0, 0.0])  # midway between two lines, 20 pixels apart
     assert not _along_a_ring_line(off_line, off_line + np.array([0.0, 60.0]), scene)
+
+
+def test_two_shafts_are_refused_saying_whether_a_previous_photo_was_given():
+    """Two plain shafts: refused; the message says what the previous photo could not do (the
+    anomalies are the changed pixels only when one is given)."""
+    scene = Scene(
+        distance=10.0,
+        face_diameter=0.6,
+        paper_size=0.66,
+        arrow=Arrow(style="plain", length=0.55, shaft_rgb=BROWN, vane_rgb=BLUE),
+    )
+    camera = Camera(position=(8.3, 0.7, -0.2), look_at=(10.0, 0.0, 0.0), focal_px=900.0)
+    hits = [(0.2, 0.1), (-0.12, -0.1)]
+    ways = [(1.0, 0.25, -0.2), (1.0, 0.25, -0.2)]
+    both = render(hits, scene=scene, camera=camera, arrow_directions=ways, seed=6, texture_seed=2)
+    empty = render(None, scene=scene, camera=camera, seed=7, texture_seed=2)
+    config = DetectorConfig(face_diameter=0.6)
+    with pytest.raises(MultipleArrows, match=r"two shafts .*, and no previous photo"):
+        detect(both.image, config=config)
+    with pytest.raises(MultipleArrows, match=r"two shafts .*, new since the previous photo"):
+        detect(both.image, config=config, previous=empty.image)

@@ -495,7 +495,11 @@ def _from_shaft(
     anomaly, shaded = _shaft_maps(face, g_m, config, new)
     offset = np.array(face.box[:2], float)
     scene = _scene(img, face, g_m, config)
-    entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
+    try:
+        entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
+    except MultipleArrows as exc:
+        why = "new since the previous photo" if new is not None else "and no previous photo"
+        raise MultipleArrows(f"{exc}, {why}") from exc
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
     radius_hit = float(np.hypot(*hit))

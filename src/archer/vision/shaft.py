@@ -303,7 +303,7 @@ def find_shaft(
             and line.length >= 0.6 * best.length
             and not _beside(ends, line, face_px)
         ):
-            raise MultipleArrows("two shafts on the face and no previous photo to tell the new one")
+            raise MultipleArrows("two shafts of similar length on or around the face")
     beyond = np.array(
         [_continues(anomaly, ends[k], ends[k] - ends[1 - k], half, gap, face_px) for k in (0, 1)]
     )
