@@ -125,18 +125,19 @@ def join_pieces(a: Array, b: Array) -> tuple[Array, Array, Array]:
         centre, u = mid[group[0]], unit[group[0]]
         grown = True
         while grown and left:
-            grown = False
-            near = np.linalg.norm(mid[left][:, None] - mid[group][None], axis=2).min(axis=1)
-            for k in np.argsort(near):
-                i = left[int(k)]
-                normal = np.array([-u[1], u[0]])
-                off = np.abs(np.array([a[i] - centre, b[i] - centre]) @ normal).max()
-                aligned = abs(float(unit[i] @ u)) >= np.cos(np.radians(PIECE_ANGLE_DEG))
-                if aligned and off <= PIECE_OFFSET:
-                    group.append(left.pop(int(k)))
-                    centre, u = _fit_line(a[group], b[group], d[group[0]])
-                    grown = True
-                    break
+            rest = np.array(left)
+            near = np.linalg.norm(mid[rest][:, None] - mid[group][None], axis=2).min(axis=1)
+            normal = np.array([-u[1], u[0]])
+            off = np.maximum(
+                np.abs((a[rest] - centre) @ normal), np.abs((b[rest] - centre) @ normal)
+            )
+            aligned = np.abs(unit[rest] @ u) >= np.cos(np.radians(PIECE_ANGLE_DEG))
+            order = np.argsort(near)  # the nearest piece that fits joins first
+            fits = order[(aligned & (off <= PIECE_OFFSET))[order]]
+            grown = bool(fits.size)
+            if grown:
+                group.append(left.pop(int(fits[0])))
+                centre, u = _fit_line(a[group], b[group], d[group[0]])
         total = float(length[group].sum())
         dirs.append(total * u)
         mids.append(centre)
