@@ -316,5 +316,6 @@ def to_pixel(ph: Array) -> Array:
 
 def to_plane(g: Array, pts: Array) -> Array:
     """Plane coordinates of pixels ``(n, 2)`` through the map ``g``."""
-    q = np.c_[pts, np.ones(len(pts))] @ g.T
+    pts = np.asarray(pts, float)
+    q = pts @ g[:, :2].T + g[:, 2]
     return q[:, :2] / q[:, 2:]
