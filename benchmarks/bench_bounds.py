@@ -15,9 +15,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
-from archer.reporting.metrics import load_cells
+from archer.reporting.metrics import cell_row, load_cells
 from archer.results.store import open_results
 from archer.runs.sweep import sweep
 from archer.studies import load_study, select
@@ -43,12 +41,13 @@ def main() -> None:
     print("| learner | sessions | solved | mean 1st hit | median | max ‖θ‖ m/s | > 20 | > 100 |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for cell in cells:
-        first = np.array([61 if s["first_hit"] is None else s["first_hit"] for s in cell.sessions])
-        fastest = np.array([s["max_theta_norm"] for s in cell.sessions])
+        row, over_100 = cell_row(cell, absurd_theta=20.0), cell_row(cell, absurd_theta=100.0)
+        fastest = max(s["max_theta_norm"] for s in cell.sessions)
+        median = "never" if row["median_first_hit"] is None else f"{row['median_first_hit']:.0f}"
         print(
-            f"| {cell.learner} | {first.size} | {np.mean(first <= 60):.1%} | {first.mean():.2f} | "
-            f"{np.median(first):.0f} | {fastest.max():.4g} | {np.sum(fastest > 20)} | "
-            f"{np.sum(fastest > 100)} |"
+            f"| {cell.learner} | {row['sessions']} | {row['solved']:.1%} | "
+            f"{row['mean_first_hit']:.2f} | {median} | {fastest:.4g} | "
+            f"{row['absurd_sessions']} | {over_100['absurd_sessions']} |"
         )
 
 

@@ -16,7 +16,8 @@ import argparse
 
 import numpy as np
 
-from archer.learners.robust import RobustARCHER
+import archer
+from archer.learners.robust import default_scale
 from archer.runs.seeds import session_seeds
 from archer.tasks.presets import make_task
 
@@ -29,16 +30,17 @@ def first_hit(
 ) -> int | None:
     """The first trial within the task's success radius, or None."""
     task = make_task("map4x4_scaled", task_seed)
-    unscaled = task.theta0 / D
-    scale = D * 0.1 * max(float(np.max(np.abs(unscaled))), 1.0) if per_component else None
-    learner = RobustARCHER(task.theta0, target=np.zeros(4), seed=learner_seed, scale=scale)
-    for trial in range(1, TRIALS + 1):
-        theta = learner.ask()
-        feedback = task.evaluate(theta).feedback
-        learner.tell(theta, feedback)
-        if np.linalg.norm(feedback) < task.success_radius:
-            return trial
-    return None
+    scale = D * default_scale(task.theta0 / D) if per_component else None
+    result = archer.optimize(
+        task,
+        task.theta0,
+        np.zeros(4),
+        trials=TRIALS,
+        stop_within=task.success_radius,
+        seed=learner_seed,
+        scale=scale,
+    )
+    return result.trial if result.stop_reason == "within" else None
 
 
 def main() -> None:

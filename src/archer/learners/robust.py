@@ -81,6 +81,11 @@ _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CF
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
 
+def default_scale(theta0: Array) -> float:
+    """0.1·max(‖θ₀‖∞, 1): the step a new user's θ₀ suggests (DFO-LS's ρ_beg [CFMR19])."""
+    return 0.1 * max(float(np.max(np.abs(theta0))), 1.0)
+
+
 def random_frame(dim: int, rng: np.random.Generator) -> Array:
     """A random orthonormal basis of R^dim, uniform over rotations (QR of a Gaussian, sign-fixed).
 
@@ -403,27 +408,21 @@ class RobustARCHER(Learner):
         self._cache: tuple[Array, Array] | None = None
         self.forgotten = 0  # trials before this one are older than the last detected change
 
+    def _per_component(self, name: str, default: float) -> Array:
+        """Config field ``name`` (a number or one per component of θ; ``None``: ``default``)
+        as a vector of θ's size."""
+        d, value = self.theta0.size, getattr(self.config, name)
+        if value is not None and np.size(value) not in (1, d):
+            raise ValueError(f"{name} has {np.size(value)} components but theta0 has {d}")
+        side = default if value is None else np.asarray(value, dtype=float)
+        return np.broadcast_to(side, (d,)).copy()
+
     def _scale(self) -> Array:
-        d, scale = self.theta0.size, self.config.scale
-        if scale is None:
-            return np.full(d, 0.1 * max(float(np.max(np.abs(self.theta0))), 1.0))
-        if np.size(scale) not in (1, d):
-            raise ValueError(f"scale has {np.size(scale)} components but theta0 has {d}")
-        return np.broadcast_to(np.asarray(scale, dtype=float), (d,)).copy()
+        return self._per_component("scale", default_scale(self.theta0))
 
     def _bounds(self) -> tuple[Array, Array]:
         """The bounds on θ (±inf where there are none); θ₀ must lie within them."""
-        d = self.theta0.size
-        sides = []
-        for name, value, default in (
-            ("lower", self.config.lower, -np.inf),
-            ("upper", self.config.upper, np.inf),
-        ):
-            if value is not None and np.size(value) not in (1, d):
-                raise ValueError(f"{name} has {np.size(value)} components but theta0 has {d}")
-            side = default if value is None else np.asarray(value, dtype=float)
-            sides.append(np.broadcast_to(side, (d,)).copy())
-        lower, upper = sides
+        lower, upper = self._per_component("lower", -np.inf), self._per_component("upper", np.inf)
         wrong = np.flatnonzero(lower >= upper)
         if wrong.size:
             i = int(wrong[0])

@@ -51,16 +51,19 @@ def select(
     for key, field, wanted in (("learners", "name", learners), ("tasks", "preset", tasks)):
         if not wanted:
             continue
-
-        def names(entry: dict[str, Any], field: str = field) -> set[str]:
-            return {entry[field], entry.get("label", entry[field])}
-
-        known = list(dict.fromkeys(n for entry in config[key] for n in sorted(names(entry))))
+        known = list(
+            dict.fromkeys(n for entry in config[key] for n in sorted(_names(entry, field)))
+        )
         unknown = [w for w in wanted if w not in known]
         if unknown:
             raise ValueError(
                 f"study {config['name']!r} has no {key[:-1]} {unknown[0]!r}; "
                 f"choose from {', '.join(known)}"
             )
-        out[key] = [entry for entry in config[key] if names(entry) & set(wanted)]
+        out[key] = [entry for entry in config[key] if _names(entry, field) & set(wanted)]
     return out
+
+
+def _names(entry: dict[str, Any], field: str) -> set[str]:
+    """What an entry answers to: its ``field`` (``name`` or ``preset``) and its label."""
+    return {entry[field], entry.get("label", entry[field])}

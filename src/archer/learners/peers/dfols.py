@@ -40,7 +40,7 @@ from archer._validation import Array, SeedLike, positive
 from archer.learners.options import check_fields
 from archer.learners.peers._replay import require
 from archer.learners.peers._thread import Solve, SolverThread, ThreadedSolverLearner
-from archer.learners.robust import random_frame
+from archer.learners.robust import default_scale, random_frame
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class DFOLS(ThreadedSolverLearner):
         frame = random_frame(self.theta0.size, self.rng)
         rhobeg = self.config.rhobeg
         if rhobeg is None:
-            rhobeg = 0.1 * max(float(np.max(np.abs(self.theta0))), 1.0)
+            rhobeg = default_scale(self.theta0)
         self._start = [self.theta0] + [self.theta0 + rhobeg * q for q in frame.T]
         self._rhobeg = rhobeg
         self._pending: Array | None = None
