@@ -21,6 +21,7 @@ from archer.learners.robust import (
 )
 from archer.runs.session import run_session
 from archer.tasks.archery import ArcheryTask
+from archer.tasks.general.mgh import mgh
 
 
 def rosenbrock(x):
@@ -105,6 +106,28 @@ def test_lm_step_stays_in_the_region_and_is_gauss_newton_inside(m, d, radius, se
         assert (
             np.linalg.norm(residual + jac @ step) <= np.linalg.norm(residual + jac @ scaled) + 1e-12
         )
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 4), st.integers(0, 2**31 - 1))
+def test_fit_affine_interpolates_every_trial_of_infinite_weight(d, m, seed):
+    """The centre and a second exact trial (the newest, without noise) are both interpolated,
+    J holds the secant between them; the other trials fit the remaining directions."""
+    rng = np.random.default_rng(seed)
+    n = d + 4
+    x = rng.standard_normal((n, d))
+    x[0] = 0.0  # the centre
+    feedback = rng.standard_normal((n, m)) + np.sin(x @ rng.standard_normal((d, m)))
+    weights = rng.uniform(0.1, 2.0, n)
+    exact = int(rng.integers(1, n))
+    weights[[0, exact]] = np.inf
+    a, jac = fit_affine(x, feedback, weights)
+    np.testing.assert_allclose(a, feedback[0], atol=1e-9)
+    np.testing.assert_allclose(a + jac @ x[exact], feedback[exact], atol=1e-9)
+    # with the second weight finite the fit misses that trial (a test that can fail)
+    weights[exact] = 1.0
+    a1, jac1 = fit_affine(x, feedback, weights)
+    assert n > d + 1 and not np.allclose(a1 + jac1 @ x[exact], feedback[exact], atol=1e-9)
 
 
 def test_radius_update_follows_the_step_as_dfols_does():
@@ -209,7 +232,63 @@ def test_geometry_step_after_a_failed_step_explores_the_direction_the_warmup_lef
     normal = np.linalg.svd(plane)[2][-1]
     out_of_plane = abs((theta - learner.recommendation) @ normal)
     assert learner.counters["geometry_steps"] == 1
-    assert out_of_plane == pytest.approx(learner.radius * learner.scale[0])
+    assert out_of_plane == pytest.approx(learner.rho * learner.scale[0])  # ρ > g_far / 10 here
+    assert learner.rho < learner.radius  # not as far as Δ: the step at Δ has just failed
+
+
+def test_geometry_step_after_a_region_grew_goes_a_tenth_of_the_farthest_fitted_trial():
+    """Good steps grow Δ far beyond the trials near the centre; after a failure the probe goes
+    max(min(g_far / 10, Δ), ρ) (DFO-LS's geometry step), not Δ."""
+    a = np.array([[1.0, 0.4, 0.0], [0.0, 0.8, -0.5]])
+    learner = RobustARCHER(np.zeros(3), [3e3, -2e3], seed=0)
+    drive(learner, lambda th: a @ th, 6)  # three probes, three steps that grow Δ
+    plane = learner.history.thetas - learner.recommendation
+    theta = learner.ask()
+    learner.tell(theta, [3e6, -2e6])  # the step failed
+    theta = learner.ask()
+    x = learner.history.thetas / learner.scale
+    far = np.max(np.linalg.norm(x - learner.recommendation / learner.scale, axis=1))
+    length = max(min(0.1 * far, learner.radius), learner.rho)
+    normal = np.linalg.svd(plane)[2][-1]
+    out_of_plane = abs((theta - learner.recommendation) @ normal) / learner.scale[0]
+    assert learner.counters["geometry_steps"] == 1
+    assert learner.rho < length < learner.radius  # the rule's middle case
+    assert out_of_plane == pytest.approx(length)
+
+
+def test_without_noise_the_fit_holds_the_secant_along_the_newest_trial():
+    """A failed step's trial is interpolated exactly, however far it went, so the next model
+    knows where the last one was wrong."""
+    learner = RobustARCHER([-1.2, 1.0], seed=0)
+    seen = 0
+    for _ in range(40):
+        theta = learner.ask()
+        learner.tell(theta, rosenbrock(theta))
+        newest = learner.n_told - 1
+        if newest == learner.centre:
+            continue
+        seen += 1
+        a, jac = learner._fit(learner.centre)
+        x = learner.history.thetas / learner.scale
+        predicted = a + jac @ (x[newest] - x[learner.centre])
+        np.testing.assert_allclose(predicted, learner.history.feedback[newest], atol=1e-9)
+    assert seen >= 5
+
+
+def test_a_noise_estimate_from_few_steps_does_not_switch_on_forgetting():
+    """Kowalik–Osborne is noise-free, but its rational residual saturates on long steps, so the
+    first few prediction misses can read as a plateau (σ̂ > 0). Forgetting waits for 12 steps
+    of evidence: before that no trial is forgotten."""
+    task = mgh("mgh_kowalik_osborne")
+    early_noise = 0
+    for seed in range(10):
+        learner = RobustARCHER(task.theta0, target=np.zeros(task.feedback_dim), seed=seed)
+        while len(learner._errors) < 12:
+            theta = learner.ask()
+            learner.tell(theta, task.evaluate(theta).feedback)
+            early_noise += learner.sigma2 > 0
+            assert learner.forgotten == 0 and "changes_detected" not in learner.counters
+    assert early_noise > 0  # the estimate did misfire: the rule was needed
 
 
 def test_a_nearly_blind_first_map_gets_a_probe_before_the_first_step():

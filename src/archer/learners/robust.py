@@ -30,7 +30,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
-   direction (:func:`least_explored`).
+   direction (:func:`least_explored`). After a failed step the probe goes
+   max(min(g_far / 10, Δ), ρ_res), g_far the distance of the fit's farthest trial (DFO-LS's
+   geometry step): not as far as the step that just failed.
 7. **Centre**: without noise the best trial; with noise, of the centre, the newest and the best
    trial, the one whose fit is closest to the target (one lucky shot does not capture it).
 8. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
@@ -40,7 +42,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    make a map, the old trials' J is kept, corrected by the least change that fits the new
    ones); on a stationary system nothing is. The detector runs only where a change can be
    told from curvature: once the learner has seen noise (σ̂ above 10⁻⁸ of the largest miss,
-   not rounding; a drift shows as misses that do not shrink with the step, too), or on trials
+   not rounding; a drift shows as misses that do not shrink with the step, too) on at least
+   12 step predictions (a curved problem's first few misses can look like a plateau, and
+   forgetting discards the trials the centre rests on), or on trials
    that came from another session
    (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
    converging trials drift with the curvature alone, and the detector would take that for a
@@ -77,6 +81,9 @@ _BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts 
 _STEP_MEMORY = 500  # the most recent step predictions the noise is read from [ours]: a state
 # that stays small in a session of thousands of trials, and a noise that may change over one
 _NOISE_FLOOR = 1e-8  # noise below this fraction of the largest miss is rounding [ours]
+_CHANGE_EVIDENCE = 12  # step predictions before a noise estimate may switch on forgetting [ours]:
+# four per third of noise_level's test; six steps are enough to weight a fit by the noise, not
+# to throw trials away (a curved noise-free problem's first misses can look like a plateau)
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
@@ -158,8 +165,10 @@ def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]
 
     With x̄ = Σ p_i x_i, r̄ = Σ p_i r_i (p = w / Σw, or uniform over the infinite weights), J solves
     min Σ w_i ‖(r_i − r̄) − J (x_i − x̄)‖² (least norm along unexplored directions, so few trials give
-    ARCHER's least-norm map [CE Eq. 5]) and a = r̄ − J x̄. An infinite weight makes a interpolate
-    that trial exactly.
+    ARCHER's least-norm map [CE Eq. 5]) and a = r̄ − J x̄. The trials of infinite weight are
+    interpolated exactly: one fixes a; several also fix J on the directions from the first of
+    them to the others (J = (R_E − r_1) (X_E − x_1)⁺ there, the secant condition of Broyden's
+    method), and the other trials fit J on the remaining directions only.
 
     Args:
         x: trials minus the centre, scaled, shape ``(n, d)``.
@@ -172,14 +181,26 @@ def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]
     infinite = np.isinf(weights)
     if not infinite.any() and not weights.sum() > 0:  # every weight underflowed: all alike
         weights = np.ones_like(weights)
-    p = infinite / infinite.sum() if infinite.any() else weights / weights.sum()
-    x_mean, r_mean = p @ x, p @ feedback
+    exact = np.zeros((feedback.shape[1], x.shape[1]))
+    if infinite.sum() > 1:  # J on the span of the exact trials, the rest fitted around it
+        first = int(np.argmax(infinite))  # the reference (the centre): differences from it
+        x_mean, r_mean = x[first], feedback[first]  # lose nothing to rounding near it
+        dx, dr = x - x_mean, feedback - r_mean
+        others = infinite.copy()
+        others[first] = False
+        u, s, vt = np.linalg.svd(dx[others], full_matrices=False)
+        keep = s > _RCOND * s[0] if s[0] > 0 else np.zeros(s.size, dtype=bool)
+        exact = ((dr[others].T @ u[:, keep]) / s[keep]) @ vt[keep]
+        dr = dr - dx @ exact.T
+        dx = dx - (dx @ vt[keep].T) @ vt[keep]
+    else:
+        p = infinite / infinite.sum() if infinite.any() else weights / weights.sum()
+        x_mean, r_mean = p @ x, p @ feedback
+        dx, dr = x - x_mean, feedback - r_mean
     finite = np.where(infinite, 0.0, weights)
     root = np.sqrt(finite / finite.max()) if finite.max() > 0 else finite
-    coef, *_ = np.linalg.lstsq(
-        root[:, None] * (x - x_mean), root[:, None] * (feedback - r_mean), rcond=_RCOND
-    )
-    jac: Array = coef.T
+    coef, *_ = np.linalg.lstsq(root[:, None] * dx, root[:, None] * dr, rcond=_RCOND)
+    jac: Array = coef.T + exact
     return r_mean - jac @ x_mean, jac
 
 
@@ -487,10 +508,11 @@ class RobustARCHER(Learner):
         residual = a - self.target
         if self._geometry_due:  # 5. after a failed step in a poorly explored region
             self._geometry_due = False
-            direction = self._unexplored(self.radius, self.theta0.size)
+            length = self._geometry_length()
+            direction = self._unexplored(length, self.theta0.size)
             if direction is not None:
                 self._count("geometry_steps")
-                return self._theta(x_c + self._inward(x_c, self.radius * direction))
+                return self._theta(x_c + self._inward(x_c, length * direction))
         sv = np.linalg.svd(jac, compute_uv=False) if self.n_told == warmup else None
         if sv is not None and sv[-1] < _BLIND * sv[0]:  # 1. a nearly blind warm-up plane
             direction = self._unexplored(self.rho, self.theta0.size)
@@ -527,6 +549,14 @@ class RobustARCHER(Learner):
             "step": float(np.linalg.norm(step)),
         }
         return theta
+
+    def _geometry_length(self) -> float:
+        """The length of a probe after a failed step: max(min(g_far / 10, Δ), ρ), g_far the
+        distance of the farthest trial of the fit from the centre (DFO-LS's geometry step
+        [CFMR19]). A region grown large by good steps is probed at the scale of the trials
+        that made the model, not at Δ, where the model has just failed."""
+        far = float(np.max(self._local(self.centre)[2]))
+        return max(min(0.1 * far, self.radius), self.rho)
 
     def _inward(self, x: Array, offset: Array) -> Array:
         """The probe offset from x, each component that would leave the bounds turned the
@@ -623,7 +653,7 @@ class RobustARCHER(Learner):
         """Whether the noise seen is more than rounding: σ̂ above 10⁻⁸ of the largest miss
         told (item 9; a noise-free system's misses still wobble at the rounding of its
         arithmetic)."""
-        if self.sigma2 == 0 or not self._distances:
+        if self.sigma2 == 0 or not self._distances or len(self._errors) < _CHANGE_EVIDENCE:
             return False
         return bool(self.sigma2 > (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
 
@@ -645,18 +675,17 @@ class RobustARCHER(Learner):
         if key not in self._fits:
             x, feedback, gaps = self._local(centre)
             curvature2 = self._curvature() if self.sigma2 > 0 else 1.0
-            a, jac = fit_affine(x, feedback, fit_weights(gaps, self.sigma2, curvature2))
+            weights = fit_weights(gaps, self.sigma2, curvature2)
+            few = x.shape[0] <= x.shape[1] + 1  # too few since a change for a map of their own
+            if self.sigma2 == 0:
+                x, feedback, weights = self._with_newest(centre, x, feedback, weights)
+            a, jac = fit_affine(x, feedback, weights)
             start = self._memory_start()
-            prior = (
-                self._wide_map(centre, start)
-                if 0 < start and x.shape[0] <= x.shape[1] + 1
-                else None
-            )
+            prior = self._wide_map(centre, start) if 0 < start and few else None
             if prior is not None and np.all(np.isfinite(prior)):
                 # 9. too few trials since a change for a map: the old trials' J (a change
                 # moves the offsets far more than the map), corrected by the least change that
                 # fits the new trials (Broyden's idea)
-                weights = fit_weights(gaps, self.sigma2, curvature2)
                 with np.errstate(over="ignore", invalid="ignore"):  # kept only if finite
                     a_new, correction = fit_affine(x, feedback - x @ prior.T, weights)
                 if np.all(np.isfinite(a_new)) and np.all(np.isfinite(correction)):
@@ -664,6 +693,25 @@ class RobustARCHER(Learner):
             self._store(key, (a, jac))
         fit: tuple[Array, Array] = self._fits[key]
         return fit
+
+    def _with_newest(
+        self, centre: int, x: Array, feedback: Array, weights: Array
+    ) -> tuple[Array, Array, Array]:
+        """Without noise, the newest trial is interpolated as exactly as the centre (weight ∞,
+        added to the fit if it is not among the nearest): the model then holds the secant
+        along the last step, so a step that failed corrects the map where it failed, however
+        far it went (a trial of Δ = 64 weighs nothing under 1 / g⁴ beside nearer ones). DFO-LS's
+        interpolation set likewise always takes the newest point [CFMR19]."""
+        newest = self.n_told - 1
+        if newest == centre or newest < self._memory_start():
+            return x, feedback, weights
+        x_all, feedback_all = self._arrays()
+        offset = x_all[newest] - x_all[centre]
+        same = np.all(x == offset, axis=1)
+        if not same.any():
+            x, feedback = np.vstack([x, offset]), np.vstack([feedback, feedback_all[newest]])
+            weights, same = np.append(weights, 0.0), np.append(same, True)
+        return x, feedback, np.where(same, np.inf, weights)
 
     def _wide_map(self, centre: int, end: int) -> Array:
         """J of the unweighted affine fit to the 5(d + 1) trials before ``end`` nearest trial
@@ -717,7 +765,7 @@ class RobustARCHER(Learner):
             self.radius = self.rho
         if self.radius != old:
             self._count("trust_shrink" if self.radius < old else "trust_grow")
-        if ratio < 0.1 and self._unexplored(self.radius, self.theta0.size) is not None:
+        if ratio < 0.1 and self._unexplored(self._geometry_length(), self.theta0.size) is not None:
             self._geometry_due = True  # 5. blame the geometry before the resolution
         elif ratio < 0.1 and max(length, old) <= self.rho * (1 + _TIE):
             self._refine(self._fit(self.centre)[1])
