@@ -44,7 +44,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    told from curvature: once the learner has seen noise (σ̂ above 10⁻⁸ of the largest miss,
    not rounding; a drift shows as misses that do not shrink with the step, too) on at least
    12 step predictions (a curved problem's first few misses can look like a plateau, and
-   forgetting discards the trials the centre rests on), or on trials
+   forgetting discards the trials the centre rests on) or on misses of the shortest steps at
+   least as large as of the longest (which no curvature explains: a face that moved), or on
+   trials
    that came from another session
    (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
    converging trials drift with the curvature alone, and the detector would take that for a
@@ -81,9 +83,10 @@ _BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts 
 _STEP_MEMORY = 500  # the most recent step predictions the noise is read from [ours]: a state
 # that stays small in a session of thousands of trials, and a noise that may change over one
 _NOISE_FLOOR = 1e-8  # noise below this fraction of the largest miss is rounding [ours]
-_CHANGE_EVIDENCE = 12  # step predictions before a noise estimate may switch on forgetting [ours]:
-# four per third of noise_level's test; six steps are enough to weight a fit by the noise, not
-# to throw trials away (a curved noise-free problem's first misses can look like a plateau)
+_CHANGE_EVIDENCE = 12  # step predictions before a plateau that still falls a little may switch
+# on forgetting [ours]: four per third of noise_level's test; six steps are enough to weight a
+# fit by the noise, not to throw trials away (a curved noise-free problem's first misses can
+# look like a plateau)
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
@@ -310,17 +313,29 @@ def noise_level(errors: Array, steps: Array) -> float:
     One error per step, out of sample, over the many lengths a session steps at; with fewer
     than six steps, or steps that span too little, there is no evidence of noise yet.
     """
-    if errors.size < 6:
+    thirds = miss_by_step(errors, steps)
+    if thirds is None:
         return 0.0
+    (g_short, g_long), (e_short, e_long) = thirds
+    plateau = g_long >= 4.0 * g_short and e_short > e_long * (g_short / g_long)
+    return e_short if plateau else 0.0
+
+
+def miss_by_step(
+    errors: Array, steps: Array
+) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """((g_S, g_L), (e²_S, e²_L)): the median step and squared miss of the shortest and the
+    longest third of the predicted steps (:func:`noise_level`), or ``None`` with fewer than
+    six steps or a zero shortest median step."""
+    if errors.size < 6:
+        return None
     order = np.argsort(steps, kind="stable")
     third = errors.size // 3
-    groups = [order[:third], order[third:-third], order[-third:]]
-    g = [float(np.median(steps[i])) for i in groups]
-    e = [float(np.median(errors[i])) for i in groups]
+    short, long = order[:third], order[-third:]
+    g = (float(np.median(steps[short])), float(np.median(steps[long])))
     if g[0] <= 0:
-        return 0.0
-    plateau = g[2] >= 4.0 * g[0] and e[0] > e[2] * (g[0] / g[2])
-    return e[0] if plateau else 0.0
+        return None
+    return g, (float(np.median(errors[short])), float(np.median(errors[long])))
 
 
 def noise_radius(sigma2: float, jac: Array) -> float:
@@ -653,9 +668,19 @@ class RobustARCHER(Learner):
         """Whether the noise seen is more than rounding: σ̂ above 10⁻⁸ of the largest miss
         told (item 9; a noise-free system's misses still wobble at the rounding of its
         arithmetic)."""
-        if self.sigma2 == 0 or not self._distances or len(self._errors) < _CHANGE_EVIDENCE:
+        if self.sigma2 == 0 or not self._distances:
+            return False
+        if len(self._errors) < _CHANGE_EVIDENCE and not self._misses_flat():
             return False
         return bool(self.sigma2 > (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
+
+    def _misses_flat(self) -> bool:
+        """Whether the shortest third of the steps misses at least as much as the longest
+        (:func:`miss_by_step`): no curvature explains that, a change of the system or noise
+        does, so it counts as evidence before 12 steps."""
+        errors, steps = np.array(self._errors).T
+        thirds = miss_by_step(errors, steps)
+        return thirds is not None and thirds[1][0] >= thirds[1][1]
 
     def _curvature(self) -> float:
         """ĉ², the curvature term of the prediction errors: the median of (e² − σ̂²)⁺ / g⁴ over
