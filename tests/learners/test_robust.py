@@ -291,6 +291,19 @@ def test_a_noise_estimate_from_few_steps_does_not_switch_on_forgetting():
     assert early_noise > 0  # the estimate did misfire: the rule was needed
 
 
+def test_misses_that_do_not_shrink_at_all_switch_on_forgetting_before_12_steps():
+    """A converged noise-free session whose face then moves: the shortest steps miss as much as
+    the longest, which no curvature explains, so the change is found on the first trial after
+    the move, with fewer than 12 step predictions told."""
+    learner = RobustARCHER(ArcheryTask().theta0, seed=0)
+    run_session(ArcheryTask(), learner, 30)
+    moved = ArcheryTask(distance=3.0)
+    theta = learner.ask()
+    learner.tell(theta, moved.evaluate(theta).feedback)
+    assert len(learner._errors) < 12
+    assert learner.counters.get("changes_detected", 0) == 1 and learner.forgotten > 0
+
+
 def test_a_nearly_blind_first_map_gets_a_probe_before_the_first_step():
     """The third direction moves the hit most: a plane without much of it is nearly blind."""
     a = np.array([[0.8, 0.0, 1.0], [0.0, 0.8, 1.0]])
