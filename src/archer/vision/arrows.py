@@ -117,6 +117,11 @@ def _despeckle(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return kept[labels]
 
 
+def tip_pieces(classes: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """The tip-coloured pixels of a class map, specks removed (:func:`_despeckle`)."""
+    return _despeckle((classes == TIP).astype(np.uint8))
+
+
 def find_blobs(
     classes: NDArray[np.uint8],
     offset: Array,
@@ -124,17 +129,19 @@ def find_blobs(
     tip_diameter: float,
     search_radius: float,
     new: NDArray[np.bool_] | None = None,
+    *,
+    pieces: NDArray[np.uint8] | None = None,
 ) -> list[Blob]:
     """Tip-coloured blobs within ``search_radius`` metres of the centre on the plane.
 
     ``classes`` is the class map of a region whose corner is ``offset`` in the photo. Blobs
     closer than a tip diameter on the plane are one (a shaft or vane drawn across a tip may cut
     it in two). With ``new`` (a mask of the region: where the photo changed since the previous
-    one), only blobs mostly on changed pixels are kept.
+    one), only blobs mostly on changed pixels are kept. ``pieces`` is ``tip_pieces(classes)``
+    where already found.
     """
-    contours, _ = cv2.findContours(
-        _despeckle((classes == TIP).astype(np.uint8)), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
-    )
+    pieces = tip_pieces(classes) if pieces is None else pieces
+    contours, _ = cv2.findContours(pieces, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     groups: list[tuple[Array, Array]] = []  # (plane centre, image points)
     for contour in contours:
         pts = contour[:, 0, :].astype(float)

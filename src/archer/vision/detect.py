@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache, cached_property
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ from numpy.typing import NDArray
 
 from archer._validation import Array, finite_array, positive
 from archer.vision.adapt import PhotoColours, Seed, fit_colours, seed_face
-from archer.vision.arrows import Blob, changed, find_blobs
+from archer.vision.arrows import Blob, changed, find_blobs, tip_pieces
 from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
@@ -247,6 +248,11 @@ class Face:
     yuv: NDArray[np.uint8]
     colours: PhotoColours | None
 
+    @cached_property
+    def tip_pieces(self) -> NDArray[np.uint8]:
+        """The class map's tip-coloured pixels, specks removed (found once)."""
+        return tip_pieces(self.classes)
+
 
 def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: DetectorConfig) -> Face:
     """Seed, adapt the colours, classify the face's region and fit the rings.
@@ -421,7 +427,13 @@ def detect(
     x0, y0 = face.box[:2]
     search = config.accept_radius + config.tip_diameter / 2
     blobs = find_blobs(
-        face.classes, np.array([x0, y0], float), g_m, config.tip_diameter, search, new
+        face.classes,
+        np.array([x0, y0], float),
+        g_m,
+        config.tip_diameter,
+        search,
+        new,
+        pieces=face.tip_pieces,
     )
     tips = [
         b
@@ -430,24 +442,27 @@ def detect(
             config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
         )
     ]
-    if face.colours is not None:  # a coloured nock on a shaft's far end is no tip
+    scene = _scene(img, face, g_m, config) if face.colours is not None else None
+    maps = cache(lambda: _shaft_maps(face, g_m, config, new))  # computed once, if at all
+    if scene is not None:  # a coloured nock on a shaft's far end is no tip
+        assert face.colours is not None
         region = Region(face.classes, face.yuv, np.array([x0, y0], float), _ring_yuv(face.colours))
-        scene = _scene(img, face, g_m, config)
         tip_px = [config.tip_diameter / max(b.pixel, 1e-9) for b in tips]
         tips = [
             b
             for b, n in zip(tips, tip_px, strict=True)
             if not caps_a_shaft(b.pixels, region, scene, n)
-            and not _small_tip_on_a_nock(b, img, face, g_m, config, new)
+            and not _small_tip_on_a_nock(b, face, config, maps, scene)
         ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
     if not tips:
-        if face.colours is None:
+        if scene is None:
             _no_tip(blobs, search)
+        assert scene is not None
         try:
-            return _from_shaft(img, face, g_m, orientation, config, new)
+            return _from_shaft(face, g_m, orientation, config, new is not None, maps(), scene)
         except (ArrowNotFound, MultipleArrows) as exc:
             raise type(exc)(
                 f"no arrow tip on the face (searched within {search:.3f} m of the centre), and "
@@ -482,23 +497,27 @@ def detect(
     )
 
 
+ShaftMaps = tuple[NDArray[np.uint8], NDArray[np.bool_]]  # anomalies, shaded ring colours
+
+
 def _from_shaft(
-    img: NDArray[np.uint8],
     face: Face,
     g_m: Array,
     orientation: Orientation,
     config: DetectorConfig,
-    new: NDArray[np.bool_] | None,
+    with_previous: bool,
+    maps: ShaftMaps,
+    scene: Scene,
 ) -> Detection:
-    """The hit where the shaft enters the face (an arrow without a coloured tip)."""
+    """The hit where the shaft enters the face (an arrow without a coloured tip); ``maps``
+    are the face's :func:`_shaft_maps`, ``scene`` its :func:`_scene`."""
     r = config.face_radius
-    anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    anomaly, shaded = maps
     offset = np.array(face.box[:2], float)
-    scene = _scene(img, face, g_m, config)
     try:
         entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
     except MultipleArrows as exc:
-        why = "new since the previous photo" if new is not None else "and no previous photo"
+        why = "new since the previous photo" if with_previous else "and no previous photo"
         raise MultipleArrows(f"{exc}, {why}") from exc
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
@@ -537,7 +556,7 @@ def _from_shaft(
 
 def _shaft_maps(
     face: Face, g_m: Array, config: DetectorConfig, new: NDArray[np.bool_] | None
-) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+) -> ShaftMaps:
     """The face's region's anomalies (on the face and around it, only the changed pixels with a
     previous photo) and its shaded ring colours (:mod:`archer.vision.shaft`)."""
     assert face.colours is not None
@@ -561,24 +580,18 @@ def _shaft_maps(
 
 
 def _small_tip_on_a_nock(
-    blob: Blob,
-    img: NDArray[np.uint8],
-    face: Face,
-    g_m: Array,
-    config: DetectorConfig,
-    new: NDArray[np.bool_] | None,
+    blob: Blob, face: Face, config: DetectorConfig, maps: Callable[[], ShaftMaps], scene: Scene
 ) -> bool:
     """Whether a tip candidate too small to be told from a nock by its width (fewer than
     :data:`archer.vision.shaft.SMALL_TIP_PX` pixels across) sits at the end of the face's shaft
-    that its cues other than colour call the nock end."""
+    that its cues other than colour call the nock end (``maps`` gives the face's
+    :func:`_shaft_maps`, ``scene`` is its :func:`_scene`)."""
     if config.tip_diameter / max(blob.pixel, 1e-9) >= SMALL_TIP_PX:
         return False
-    anomaly, shaded = _shaft_maps(face, g_m, config, new)
-    anomaly &= (face.classes != TIP).astype(np.uint8)
+    anomaly, shaded = maps()
+    anomaly = anomaly & (face.classes != TIP).astype(np.uint8)  # not in place: maps are shared
     offset = np.array(face.box[:2], float)
-    return at_nock_end(
-        blob.pixels.mean(axis=0), anomaly, shaded, offset, _scene(img, face, g_m, config)
-    )
+    return at_nock_end(blob.pixels.mean(axis=0), anomaly, shaded, offset, scene)
 
 
 def _ring_yuv(colours: PhotoColours) -> Array:
@@ -590,7 +603,8 @@ def _scene(img: NDArray[np.uint8], face: Face, g_m: Array, config: DetectorConfi
     """What the shaft's cues know of the photo (:class:`archer.vision.shaft.Scene`)."""
     offset = np.array(face.box[:2], float)
     size = (img.shape[1], img.shape[0])
-    return Scene(g_m, config.face_radius, face.face_px, size, tip_coloured(face.classes, offset))
+    nocks = tip_coloured(face.classes, offset, face.tip_pieces)
+    return Scene(g_m, config.face_radius, face.face_px, size, nocks)
 
 
 SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]

@@ -314,8 +314,17 @@ def to_pixel(ph: Array) -> Array:
     return np.asarray(ph[:2] / ph[2], float)
 
 
+# Points mapped per matrix product: OpenBLAS runs a product this small on one thread (a larger
+# one on several, whose start-up costs tens of milliseconds on a busy machine); the products'
+# values are the same either way [ours].
+PLANE_CHUNK = 32768
+
+
 def to_plane(g: Array, pts: Array) -> Array:
     """Plane coordinates of pixels ``(n, 2)`` through the map ``g``."""
     pts = np.asarray(pts, float)
-    q = pts @ g[:, :2].T + g[:, 2]
+    q = np.empty((len(pts), 3))
+    for i in range(0, len(pts), PLANE_CHUNK):
+        np.matmul(pts[i : i + PLANE_CHUNK], g[:, :2].T, out=q[i : i + PLANE_CHUNK])
+    q += g[:, 2]
     return q[:, :2] / q[:, 2:]

@@ -385,14 +385,15 @@ def _widths(anomaly: NDArray[np.uint8], ends: Array, reach: float) -> Array:
     return np.array([lo, hi], float) / max(span / 3, 1.0)
 
 
-def tip_coloured(classes: NDArray[np.uint8], offset: Array) -> Array:
-    """Centres (photo pixels) of the tip-coloured pieces of a class map, specks removed."""
-    from archer.vision.arrows import _despeckle
-    from archer.vision.render import TIP
+def tip_coloured(
+    classes: NDArray[np.uint8], offset: Array, pieces: NDArray[np.uint8] | None = None
+) -> Array:
+    """Centres (photo pixels) of the tip-coloured pieces of a class map, specks removed
+    (``pieces``: :func:`archer.vision.arrows.tip_pieces` of it, where already found)."""
+    from archer.vision.arrows import tip_pieces
 
-    n, _, _, centres = cv2.connectedComponentsWithStats(
-        _despeckle((classes == TIP).astype(np.uint8)), connectivity=8
-    )
+    pieces = tip_pieces(classes) if pieces is None else pieces
+    n, _, _, centres = cv2.connectedComponentsWithStats(pieces, connectivity=8)
     return np.asarray(centres[1:n], float).reshape(-1, 2) + offset
 
 
