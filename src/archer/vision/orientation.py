@@ -126,17 +126,17 @@ def join_pieces(a: Array, b: Array) -> tuple[Array, Array, Array]:
         grown = True
         while grown and left:
             rest = np.array(left)
-            near = np.linalg.norm(mid[rest][:, None] - mid[group][None], axis=2).min(axis=1)
             normal = np.array([-u[1], u[0]])
             off = np.maximum(
                 np.abs((a[rest] - centre) @ normal), np.abs((b[rest] - centre) @ normal)
             )
             aligned = np.abs(unit[rest] @ u) >= np.cos(np.radians(PIECE_ANGLE_DEG))
-            order = np.argsort(near)  # the nearest piece that fits joins first
-            fits = order[(aligned & (off <= PIECE_OFFSET))[order]]
-            grown = bool(fits.size)
-            if grown:
-                group.append(left.pop(int(fits[0])))
+            fit = aligned & (off <= PIECE_OFFSET)
+            grown = bool(fit.any())
+            if grown:  # the nearest piece that fits joins first
+                near = np.linalg.norm(mid[rest][:, None] - mid[group][None], axis=2).min(axis=1)
+                order = np.argsort(near)
+                group.append(left.pop(int(order[fit[order]][0])))
                 centre, u = _fit_line(a[group], b[group], d[group[0]])
         total = float(length[group].sum())
         dirs.append(total * u)
@@ -148,9 +148,9 @@ def join_pieces(a: Array, b: Array) -> tuple[Array, Array, Array]:
 def _fit_line(a: Array, b: Array, lead: Array) -> tuple[Array, Array]:
     """The line through segments' ends weighted by the segments' lengths (total least
     squares): its centre and unit direction, pointing along ``lead``."""
-    ends = np.r_[a, b]
+    ends = np.concatenate([a, b])
     length = np.hypot(*(b - a).T)
-    weight = np.r_[length, length]
+    weight = np.concatenate([length, length])
     centre = np.average(ends, axis=0, weights=weight)
     rel = ends - centre
     u = np.linalg.eigh((rel * weight[:, None]).T @ rel)[1][:, -1]
