@@ -165,7 +165,8 @@ class PhotoColours:
         """Class of every pixel of a YUV ``uint8`` image, through its present quantised colours."""
         shift = 8 - QUANT_BITS
         q = yuv >> shift
-        index = q[..., 0].astype(np.int32)  # (Y << 2b) | (U << b) | V, in place
+        # (Y << 2b) | (U << b) | V, in place; intp, which the scatter and gather below index by
+        index = q[..., 0].astype(np.intp)
         index <<= QUANT_BITS
         index |= q[..., 1]
         index <<= QUANT_BITS

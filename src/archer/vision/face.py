@@ -55,6 +55,18 @@ def _class_at(classes: NDArray[np.uint8], pts: Array) -> NDArray[np.uint8]:
     return classes[v, u]
 
 
+def _probe(
+    classes: NDArray[np.uint8], pts: Array, normal: Array, probe: float
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """The classes ``probe`` and ``2 probe`` inwards (rows 0, 1 of the first array) and
+    outwards (the second) of each point along its normal: a blurred or subsampled colour edge
+    is wide."""
+    steps = np.array([-probe, -2 * probe, probe, 2 * probe])
+    at = pts[None] + steps[:, None, None] * normal[None]
+    seen = _class_at(classes, at.reshape(-1, 2)).reshape(4, len(pts))
+    return seen[:2], seen[2:]
+
+
 def ring_outlines(
     classes: NDArray[np.uint8],
     face_px: float,
@@ -82,12 +94,9 @@ def ring_outlines(
         pts, normal, area = _outline((ring & (smooth <= k)).astype(np.uint8))
         if area <= 30:
             continue
-        inside = np.zeros(len(pts), bool)
-        outside = np.zeros(len(pts), bool)
-        for step in (probe, 2 * probe):  # a blurred or subsampled colour edge is wide
-            inside |= _class_at(classes, pts - step * normal) == k
-            beyond = _class_at(classes, pts + step * normal)
-            outside |= beyond == k + 1 if k < 5 else (beyond == 0) | (beyond > 5)
+        within, beyond = _probe(classes, pts, normal, probe)
+        inside = (within == k).any(axis=0)
+        outside = (beyond == k + 1 if k < 5 else (beyond == 0) | (beyond > 5)).any(axis=0)
         pts, normal = pts[inside & outside], normal[inside & outside]
         if len(pts) < 12:
             continue
