@@ -561,9 +561,8 @@ def _shaft_maps(
     previous photo) and its shaded ring colours (:mod:`archer.vision.shaft`)."""
     assert face.colours is not None
     x0, y0, x1, y1 = face.box
-    vv, uu = np.mgrid[y0:y1, x0:x1]
-    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
-    radius = np.hypot(*plane.T).reshape(uu.shape)
+    plane = to_plane(g_m, pixel_grid(face.box))
+    radius = np.hypot(*plane.T).reshape(y1 - y0, x1 - x0)
     r = config.face_radius
     pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
     line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
@@ -573,10 +572,18 @@ def _shaft_maps(
     if new is not None:
         anomaly &= new.astype(np.uint8)
     ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
-    expected = np.where(
-        (radius < 0.985 * r)[..., None], _ring_yuv(face.colours)[ring - 1], background
-    )
+    ring_yuv = _ring_yuv(face.colours).astype(np.float32)  # shaded_rings works in float32
+    expected = np.where((radius < 0.985 * r)[..., None], ring_yuv[ring - 1], background)
     return anomaly, shaded_rings(face.yuv, expected)
+
+
+def pixel_grid(box: tuple[int, int, int, int]) -> Array:
+    """The pixels (u, v) of the box (x0, y0, x1, y1), row by row, as floats ``(n, 2)``."""
+    x0, y0, x1, y1 = box
+    pts = np.empty((y1 - y0, x1 - x0, 2))
+    pts[..., 0] = np.arange(x0, x1)
+    pts[..., 1] = np.arange(y0, y1)[:, None]
+    return pts.reshape(-1, 2)
 
 
 def _small_tip_on_a_nock(

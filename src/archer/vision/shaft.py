@@ -119,7 +119,7 @@ def off_face(
     least 8 pixels long (not a straw boss's grain) [ours]; and that median, the colour a
     shadow there would darken."""
     median = np.asarray(cv2.medianBlur(yuv, 15), np.uint8)
-    diff = np.abs(yuv.astype(np.int16) - median.astype(np.int16)).max(axis=2)
+    diff = np.asarray(cv2.absdiff(yuv, median), np.uint8).max(axis=2)
     around = (radius >= 0.985 * face_radius) & (radius <= 1.6 * face_radius) & ~band.astype(bool)
     if not around.any():
         return np.zeros(radius.shape, np.uint8), median
