@@ -341,11 +341,23 @@ def _quantile_sorted(at: Callable[[NDArray[np.intp]], NDArray[Any]], n: int, q: 
 
 
 def _quantile(x: NDArray[Any], q: float) -> float:
-    """The q-quantile of ``x`` as ``np.percentile`` gives it, by one partial sort."""
-    k = int(np.floor(q * (x.size - 1)))
-    ranks = [k, min(k + 1, x.size - 1)]
-    part = np.partition(x, ranks)
-    return _quantile_sorted(lambda r: part[r], x.size, q)
+    """The q-quantile of ``x`` as ``np.percentile`` gives it, by one partial sort of the values
+    it can be (:func:`_top`)."""
+    n = x.size
+    k = int(np.floor(q * (n - 1)))
+    top = _top(x, q, n - k)
+    ranks = np.array([k, min(k + 1, n - 1)]) - (n - top.size)  # ranks within ``top``
+    part = np.partition(top, ranks)
+    return _quantile_sorted(lambda r: part[r - (n - top.size)], n, q)
+
+
+def _top(x: NDArray[Any], q: float, m: int) -> NDArray[Any]:
+    """The largest values of ``x``, at least ``m`` of them: those at or above the
+    (1 − 4 (1 − q))-quantile of every 16th value when there are ``m`` such, else all."""
+    sub = x[::16]
+    j = int(max(0.0, 1 - 4 * (1 - q)) * (sub.size - 1))
+    top = x[x >= np.partition(sub, j)[j]]
+    return top if top.size >= m else x
 
 
 def _orientation(
