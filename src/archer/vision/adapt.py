@@ -174,7 +174,9 @@ class PhotoColours:
         seen = np.zeros(1 << 3 * QUANT_BITS, bool)
         seen[index.ravel()] = True
         present = np.flatnonzero(seen)
-        codes = np.c_[present >> 2 * QUANT_BITS, (present >> QUANT_BITS) & 63, present & 63]
+        codes = np.column_stack(
+            [present >> 2 * QUANT_BITS, (present >> QUANT_BITS) & 63, present & 63]
+        )
         lut = np.zeros(1 << 3 * QUANT_BITS, np.uint8)
         lut[present] = self.classify_yuv((codes + 0.5) * (1 << shift))
         return lut[index]

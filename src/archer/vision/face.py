@@ -38,7 +38,7 @@ def _outline(mask: NDArray[np.uint8], keep: float = 0.2) -> tuple[Array, Array, 
             continue
         pts = contour[:, 0, :].astype(float)
         tangent = np.roll(pts, -2, axis=0) - np.roll(pts, 2, axis=0)
-        normal = np.c_[tangent[:, 1], -tangent[:, 0]]
+        normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
         normal *= np.sign(np.sum(normal * (pts - centre), axis=1, keepdims=True))
         pts_all.append(pts)
@@ -153,8 +153,8 @@ def _sym(c: Array) -> Array:
 def linear_face_fit(ph: Array, radii: Array) -> Array:
     """G from pᵀMp − r²pᵀLp = 0 over homogeneous points ``ph`` (n, 3); see the module docstring."""
     x, y, w = ph.T
-    quad = np.c_[x * x, 2 * x * y, y * y, 2 * x * w, 2 * y * w, w * w]
-    rows = np.c_[quad, -(radii**2)[:, None] * quad] / radii[:, None]
+    quad = np.column_stack([x * x, 2 * x * y, y * y, 2 * x * w, 2 * y * w, w * w])
+    rows = np.column_stack([quad, -(radii**2)[:, None] * quad]) / radii[:, None]
     sol = np.linalg.eigh(rows.T @ rows)[1][:, 0]  # the least-squares null vector
     m, lmat = _sym(sol[:6]), _sym(sol[6:])
     lv, lvec = np.linalg.eigh(lmat)
@@ -180,7 +180,9 @@ def _jacobian(g: Array, ph: Array) -> Array:
     q = ph @ g.T
     rho = np.maximum(np.hypot(q[:, 0], q[:, 1]), 1e-12)
     a = np.abs(q[:, 2])
-    coef = np.c_[q[:, 0] / (rho * a), q[:, 1] / (rho * a), -np.sign(q[:, 2]) * rho / a**2]
+    coef = np.column_stack(
+        [q[:, 0] / (rho * a), q[:, 1] / (rho * a), -np.sign(q[:, 2]) * rho / a**2]
+    )
     return (coef[:, :, None] * ph[:, None, :]).reshape(len(ph), 9)
 
 
@@ -233,7 +235,7 @@ def fit_face(
     ring = np.concatenate([np.full(len(p), i) for i, (_, p) in enumerate(outlines)])
     radii = np.concatenate([np.full(len(p), r) for r, p in outlines])
     norm = _normaliser(pts)
-    ph = np.c_[pts, np.ones(len(pts))] @ norm.T
+    ph = np.column_stack([pts, np.ones(len(pts))]) @ norm.T
     keep = radii < 0.9 if len({r for r, _ in outlines if r < 0.9}) >= 3 else radii > 0
     for _ in range(4):  # start from the coloured rings: the white one may merge with the boss
         g = linear_face_fit(ph[keep], radii[keep])

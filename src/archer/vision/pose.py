@@ -44,7 +44,9 @@ class Pose:
 
     def ray(self, pixels: Array) -> Array:
         """Unit directions (plane frame) of the rays through ``pixels`` ``(n, 2)``."""
-        cam = np.c_[(np.asarray(pixels, float) - self.principal) / self.focal, np.ones(len(pixels))]
+        cam = np.column_stack(
+            [(np.asarray(pixels, float) - self.principal) / self.focal, np.ones(len(pixels))]
+        )
         d = cam @ self.rotation
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
@@ -72,7 +74,7 @@ def camera_pose(plane_to_image: Array, principal: Array, focal: float) -> Pose:
     m = m / np.mean(np.linalg.norm(m[:, :2], axis=0))
     if m[2, 2] < 0:  # the face in front of the camera
         m = -m
-    r = np.c_[m[:, 0], m[:, 1], np.cross(m[:, 0], m[:, 1])]
+    r = np.column_stack([m[:, 0], m[:, 1], np.cross(m[:, 0], m[:, 1])])
     u, _, vt = np.linalg.svd(r)
     rot = u @ vt
     return Pose(-rot.T @ m[:, 2], rot, float(focal), np.asarray(principal, float))
