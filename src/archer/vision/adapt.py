@@ -191,7 +191,8 @@ def _gaussian(x: Array) -> tuple[Array, Array] | None:
     med = _channel_medians(xi, 256) / 2  # order statistics of integers, by counting
     dev2 = np.abs(2 * xi - np.rint(2 * med).astype(np.intp))  # twice |x − med|: integers
     mad = 1.4826 * _channel_medians(dev2, 511) / 4 + 2.0
-    x = x[np.all(dev2 < 6 * mad, axis=1)]
+    within = dev2 < 6 * mad
+    x = x[within[:, 0] & within[:, 1] & within[:, 2]]  # all three channels (faster than np.all)
     if len(x) < 8:
         return None
     mean = x.mean(axis=0)
