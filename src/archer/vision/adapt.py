@@ -165,7 +165,8 @@ class PhotoColours:
         """Class of every pixel of a YUV ``uint8`` image, through its present quantised colours."""
         shift = 8 - QUANT_BITS
         q = yuv >> shift
-        index = q[..., 0].astype(np.int32)  # (Y << 2b) | (U << b) | V, in place
+        # (Y << 2b) | (U << b) | V, in place; intp, which the scatter and gather below index by
+        index = q[..., 0].astype(np.intp)
         index <<= QUANT_BITS
         index |= q[..., 1]
         index <<= QUANT_BITS
@@ -173,7 +174,9 @@ class PhotoColours:
         seen = np.zeros(1 << 3 * QUANT_BITS, bool)
         seen[index.ravel()] = True
         present = np.flatnonzero(seen)
-        codes = np.c_[present >> 2 * QUANT_BITS, (present >> QUANT_BITS) & 63, present & 63]
+        codes = np.column_stack(
+            [present >> 2 * QUANT_BITS, (present >> QUANT_BITS) & 63, present & 63]
+        )
         lut = np.zeros(1 << 3 * QUANT_BITS, np.uint8)
         lut[present] = self.classify_yuv((codes + 0.5) * (1 << shift))
         return lut[index]
@@ -188,7 +191,8 @@ def _gaussian(x: Array) -> tuple[Array, Array] | None:
     med = _channel_medians(xi, 256) / 2  # order statistics of integers, by counting
     dev2 = np.abs(2 * xi - np.rint(2 * med).astype(np.intp))  # twice |x − med|: integers
     mad = 1.4826 * _channel_medians(dev2, 511) / 4 + 2.0
-    x = x[np.all(dev2 < 6 * mad, axis=1)]
+    within = dev2 < 6 * mad
+    x = x[within[:, 0] & within[:, 1] & within[:, 2]]  # all three channels (faster than np.all)
     if len(x) < 8:
         return None
     mean = x.mean(axis=0)

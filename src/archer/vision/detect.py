@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache, cached_property
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ from numpy.typing import NDArray
 
 from archer._validation import Array, finite_array, positive
 from archer.vision.adapt import PhotoColours, Seed, fit_colours, seed_face
-from archer.vision.arrows import Blob, changed, find_blobs
+from archer.vision.arrows import Blob, changed, find_blobs, tip_pieces
 from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
@@ -247,6 +248,11 @@ class Face:
     yuv: NDArray[np.uint8]
     colours: PhotoColours | None
 
+    @cached_property
+    def tip_pieces(self) -> NDArray[np.uint8]:
+        """The class map's tip-coloured pixels, specks removed (found once)."""
+        return tip_pieces(self.classes)
+
 
 def find_face(img: NDArray[np.uint8], model: ColourModel | None, config: DetectorConfig) -> Face:
     """Seed, adapt the colours, classify the face's region and fit the rings.
@@ -335,11 +341,23 @@ def _quantile_sorted(at: Callable[[NDArray[np.intp]], NDArray[Any]], n: int, q: 
 
 
 def _quantile(x: NDArray[Any], q: float) -> float:
-    """The q-quantile of ``x`` as ``np.percentile`` gives it, by one partial sort."""
-    k = int(np.floor(q * (x.size - 1)))
-    ranks = [k, min(k + 1, x.size - 1)]
-    part = np.partition(x, ranks)
-    return _quantile_sorted(lambda r: part[r], x.size, q)
+    """The q-quantile of ``x`` as ``np.percentile`` gives it, by one partial sort of the values
+    it can be (:func:`_top`)."""
+    n = x.size
+    k = int(np.floor(q * (n - 1)))
+    top = _top(x, q, n - k)
+    ranks = np.array([k, min(k + 1, n - 1)]) - (n - top.size)  # ranks within ``top``
+    part = np.partition(top, ranks)
+    return _quantile_sorted(lambda r: part[r - (n - top.size)], n, q)
+
+
+def _top(x: NDArray[Any], q: float, m: int) -> NDArray[Any]:
+    """The largest values of ``x``, at least ``m`` of them: those at or above the
+    (1 − 4 (1 − q))-quantile of every 16th value when there are ``m`` such, else all."""
+    sub = x[::16]
+    j = int(max(0.0, 1 - 4 * (1 - q)) * (sub.size - 1))
+    top = x[x >= np.partition(sub, j)[j]]
+    return top if top.size >= m else x
 
 
 def _orientation(
@@ -421,7 +439,13 @@ def detect(
     x0, y0 = face.box[:2]
     search = config.accept_radius + config.tip_diameter / 2
     blobs = find_blobs(
-        face.classes, np.array([x0, y0], float), g_m, config.tip_diameter, search, new
+        face.classes,
+        np.array([x0, y0], float),
+        g_m,
+        config.tip_diameter,
+        search,
+        new,
+        pieces=face.tip_pieces,
     )
     tips = [
         b
@@ -430,24 +454,27 @@ def detect(
             config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
         )
     ]
-    if face.colours is not None:  # a coloured nock on a shaft's far end is no tip
+    scene = _scene(img, face, g_m, config) if face.colours is not None else None
+    maps = cache(lambda: _shaft_maps(face, g_m, config, new))  # computed once, if at all
+    if scene is not None:  # a coloured nock on a shaft's far end is no tip
+        assert face.colours is not None
         region = Region(face.classes, face.yuv, np.array([x0, y0], float), _ring_yuv(face.colours))
-        scene = _scene(img, face, g_m, config)
         tip_px = [config.tip_diameter / max(b.pixel, 1e-9) for b in tips]
         tips = [
             b
             for b, n in zip(tips, tip_px, strict=True)
             if not caps_a_shaft(b.pixels, region, scene, n)
-            and not _small_tip_on_a_nock(b, img, face, g_m, config, new)
+            and not _small_tip_on_a_nock(b, face, config, maps, scene)
         ]
     if len(tips) > 1:
         where = ", ".join(f"({b.centre[0]:+.3f}, {b.centre[1]:+.3f})" for b in tips)
         raise MultipleArrows(f"{len(tips)} arrow tips found, at {where} m; expected one")
     if not tips:
-        if face.colours is None:
+        if scene is None:
             _no_tip(blobs, search)
+        assert scene is not None
         try:
-            return _from_shaft(img, face, g_m, orientation, config, new)
+            return _from_shaft(face, g_m, orientation, config, new is not None, maps(), scene)
         except (ArrowNotFound, MultipleArrows) as exc:
             raise type(exc)(
                 f"no arrow tip on the face (searched within {search:.3f} m of the centre), and "
@@ -482,23 +509,27 @@ def detect(
     )
 
 
+ShaftMaps = tuple[NDArray[np.uint8], NDArray[np.bool_]]  # anomalies, shaded ring colours
+
+
 def _from_shaft(
-    img: NDArray[np.uint8],
     face: Face,
     g_m: Array,
     orientation: Orientation,
     config: DetectorConfig,
-    new: NDArray[np.bool_] | None,
+    with_previous: bool,
+    maps: ShaftMaps,
+    scene: Scene,
 ) -> Detection:
-    """The hit where the shaft enters the face (an arrow without a coloured tip)."""
+    """The hit where the shaft enters the face (an arrow without a coloured tip); ``maps``
+    are the face's :func:`_shaft_maps`, ``scene`` its :func:`_scene`."""
     r = config.face_radius
-    anomaly, shaded = _shaft_maps(face, g_m, config, new)
+    anomaly, shaded = maps
     offset = np.array(face.box[:2], float)
-    scene = _scene(img, face, g_m, config)
     try:
         entry = find_shaft_entry(anomaly, shaded, face.yuv, offset, scene)
     except MultipleArrows as exc:
-        why = "new since the previous photo" if new is not None else "and no previous photo"
+        why = "new since the previous photo" if with_previous else "and no previous photo"
         raise MultipleArrows(f"{exc}, {why}") from exc
     _check_entry_visible(face, entry, g_m, config)
     hit = entry.point
@@ -537,14 +568,13 @@ def _from_shaft(
 
 def _shaft_maps(
     face: Face, g_m: Array, config: DetectorConfig, new: NDArray[np.bool_] | None
-) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+) -> ShaftMaps:
     """The face's region's anomalies (on the face and around it, only the changed pixels with a
     previous photo) and its shaded ring colours (:mod:`archer.vision.shaft`)."""
     assert face.colours is not None
     x0, y0, x1, y1 = face.box
-    vv, uu = np.mgrid[y0:y1, x0:x1]
-    plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()].astype(float))
-    radius = np.hypot(*plane.T).reshape(uu.shape)
+    plane = to_plane(g_m, pixel_grid(face.box))
+    radius = np.hypot(*plane.T).reshape(y1 - y0, x1 - x0)
     r = config.face_radius
     pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
     line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
@@ -554,31 +584,33 @@ def _shaft_maps(
     if new is not None:
         anomaly &= new.astype(np.uint8)
     ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
-    expected = np.where(
-        (radius < 0.985 * r)[..., None], _ring_yuv(face.colours)[ring - 1], background
-    )
+    ring_yuv = _ring_yuv(face.colours).astype(np.float32)  # shaded_rings works in float32
+    expected = np.where((radius < 0.985 * r)[..., None], ring_yuv[ring - 1], background)
     return anomaly, shaded_rings(face.yuv, expected)
 
 
+def pixel_grid(box: tuple[int, int, int, int]) -> Array:
+    """The pixels (u, v) of the box (x0, y0, x1, y1), row by row, as floats ``(n, 2)``."""
+    x0, y0, x1, y1 = box
+    pts = np.empty((y1 - y0, x1 - x0, 2))
+    pts[..., 0] = np.arange(x0, x1)
+    pts[..., 1] = np.arange(y0, y1)[:, None]
+    return pts.reshape(-1, 2)
+
+
 def _small_tip_on_a_nock(
-    blob: Blob,
-    img: NDArray[np.uint8],
-    face: Face,
-    g_m: Array,
-    config: DetectorConfig,
-    new: NDArray[np.bool_] | None,
+    blob: Blob, face: Face, config: DetectorConfig, maps: Callable[[], ShaftMaps], scene: Scene
 ) -> bool:
     """Whether a tip candidate too small to be told from a nock by its width (fewer than
     :data:`archer.vision.shaft.SMALL_TIP_PX` pixels across) sits at the end of the face's shaft
-    that its cues other than colour call the nock end."""
+    that its cues other than colour call the nock end (``maps`` gives the face's
+    :func:`_shaft_maps`, ``scene`` is its :func:`_scene`)."""
     if config.tip_diameter / max(blob.pixel, 1e-9) >= SMALL_TIP_PX:
         return False
-    anomaly, shaded = _shaft_maps(face, g_m, config, new)
-    anomaly &= (face.classes != TIP).astype(np.uint8)
+    anomaly, shaded = maps()
+    anomaly = anomaly & (face.classes != TIP).astype(np.uint8)  # not in place: maps are shared
     offset = np.array(face.box[:2], float)
-    return at_nock_end(
-        blob.pixels.mean(axis=0), anomaly, shaded, offset, _scene(img, face, g_m, config)
-    )
+    return at_nock_end(blob.pixels.mean(axis=0), anomaly, shaded, offset, scene)
 
 
 def _ring_yuv(colours: PhotoColours) -> Array:
@@ -590,7 +622,8 @@ def _scene(img: NDArray[np.uint8], face: Face, g_m: Array, config: DetectorConfi
     """What the shaft's cues know of the photo (:class:`archer.vision.shaft.Scene`)."""
     offset = np.array(face.box[:2], float)
     size = (img.shape[1], img.shape[0])
-    return Scene(g_m, config.face_radius, face.face_px, size, tip_coloured(face.classes, offset))
+    nocks = tip_coloured(face.classes, offset, face.tip_pieces)
+    return Scene(g_m, config.face_radius, face.face_px, size, nocks)
 
 
 SHAFT_SIGMA = 0.003  # where the silhouette ends vs. where the shaft's axis meets the face, m [ours]

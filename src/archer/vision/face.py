@@ -38,7 +38,7 @@ def _outline(mask: NDArray[np.uint8], keep: float = 0.2) -> tuple[Array, Array, 
             continue
         pts = contour[:, 0, :].astype(float)
         tangent = np.roll(pts, -2, axis=0) - np.roll(pts, 2, axis=0)
-        normal = np.c_[tangent[:, 1], -tangent[:, 0]]
+        normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
         normal *= np.sign(np.sum(normal * (pts - centre), axis=1, keepdims=True))
         pts_all.append(pts)
@@ -53,6 +53,18 @@ def _class_at(classes: NDArray[np.uint8], pts: Array) -> NDArray[np.uint8]:
     u = np.clip(np.rint(pts[:, 0]).astype(int), 0, w - 1)
     v = np.clip(np.rint(pts[:, 1]).astype(int), 0, h - 1)
     return classes[v, u]
+
+
+def _probe(
+    classes: NDArray[np.uint8], pts: Array, normal: Array, probe: float
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """The classes ``probe`` and ``2 probe`` inwards (rows 0, 1 of the first array) and
+    outwards (the second) of each point along its normal: a blurred or subsampled colour edge
+    is wide."""
+    steps = np.array([-probe, -2 * probe, probe, 2 * probe])
+    at = pts[None] + steps[:, None, None] * normal[None]
+    seen = _class_at(classes, at.reshape(-1, 2)).reshape(4, len(pts))
+    return seen[:2], seen[2:]
 
 
 def ring_outlines(
@@ -82,12 +94,9 @@ def ring_outlines(
         pts, normal, area = _outline((ring & (smooth <= k)).astype(np.uint8))
         if area <= 30:
             continue
-        inside = np.zeros(len(pts), bool)
-        outside = np.zeros(len(pts), bool)
-        for step in (probe, 2 * probe):  # a blurred or subsampled colour edge is wide
-            inside |= _class_at(classes, pts - step * normal) == k
-            beyond = _class_at(classes, pts + step * normal)
-            outside |= beyond == k + 1 if k < 5 else (beyond == 0) | (beyond > 5)
+        within, beyond = _probe(classes, pts, normal, probe)
+        inside = (within == k).any(axis=0)
+        outside = (beyond == k + 1 if k < 5 else (beyond == 0) | (beyond > 5)).any(axis=0)
         pts, normal = pts[inside & outside], normal[inside & outside]
         if len(pts) < 12:
             continue
@@ -144,8 +153,8 @@ def _sym(c: Array) -> Array:
 def linear_face_fit(ph: Array, radii: Array) -> Array:
     """G from pᵀMp − r²pᵀLp = 0 over homogeneous points ``ph`` (n, 3); see the module docstring."""
     x, y, w = ph.T
-    quad = np.c_[x * x, 2 * x * y, y * y, 2 * x * w, 2 * y * w, w * w]
-    rows = np.c_[quad, -(radii**2)[:, None] * quad] / radii[:, None]
+    quad = np.column_stack([x * x, 2 * x * y, y * y, 2 * x * w, 2 * y * w, w * w])
+    rows = np.column_stack([quad, -(radii**2)[:, None] * quad]) / radii[:, None]
     sol = np.linalg.eigh(rows.T @ rows)[1][:, 0]  # the least-squares null vector
     m, lmat = _sym(sol[:6]), _sym(sol[6:])
     lv, lvec = np.linalg.eigh(lmat)
@@ -171,7 +180,9 @@ def _jacobian(g: Array, ph: Array) -> Array:
     q = ph @ g.T
     rho = np.maximum(np.hypot(q[:, 0], q[:, 1]), 1e-12)
     a = np.abs(q[:, 2])
-    coef = np.c_[q[:, 0] / (rho * a), q[:, 1] / (rho * a), -np.sign(q[:, 2]) * rho / a**2]
+    coef = np.column_stack(
+        [q[:, 0] / (rho * a), q[:, 1] / (rho * a), -np.sign(q[:, 2]) * rho / a**2]
+    )
     return (coef[:, :, None] * ph[:, None, :]).reshape(len(ph), 9)
 
 
@@ -224,7 +235,7 @@ def fit_face(
     ring = np.concatenate([np.full(len(p), i) for i, (_, p) in enumerate(outlines)])
     radii = np.concatenate([np.full(len(p), r) for r, p in outlines])
     norm = _normaliser(pts)
-    ph = np.c_[pts, np.ones(len(pts))] @ norm.T
+    ph = np.column_stack([pts, np.ones(len(pts))]) @ norm.T
     keep = radii < 0.9 if len({r for r, _ in outlines if r < 0.9}) >= 3 else radii > 0
     for _ in range(4):  # start from the coloured rings: the white one may merge with the boss
         g = linear_face_fit(ph[keep], radii[keep])
@@ -314,8 +325,17 @@ def to_pixel(ph: Array) -> Array:
     return np.asarray(ph[:2] / ph[2], float)
 
 
+# Points mapped per matrix product: OpenBLAS runs a product this small on one thread (a larger
+# one on several, whose start-up costs tens of milliseconds on a busy machine); the products'
+# values are the same either way [ours].
+PLANE_CHUNK = 32768
+
+
 def to_plane(g: Array, pts: Array) -> Array:
     """Plane coordinates of pixels ``(n, 2)`` through the map ``g``."""
     pts = np.asarray(pts, float)
-    q = pts @ g[:, :2].T + g[:, 2]
+    q = np.empty((len(pts), 3))
+    for i in range(0, len(pts), PLANE_CHUNK):
+        np.matmul(pts[i : i + PLANE_CHUNK], g[:, :2].T, out=q[i : i + PLANE_CHUNK])
+    q += g[:, 2]
     return q[:, :2] / q[:, 2:]

@@ -119,7 +119,7 @@ def off_face(
     least 8 pixels long (not a straw boss's grain) [ours]; and that median, the colour a
     shadow there would darken."""
     median = np.asarray(cv2.medianBlur(yuv, 15), np.uint8)
-    diff = np.abs(yuv.astype(np.int16) - median.astype(np.int16)).max(axis=2)
+    diff = np.asarray(cv2.absdiff(yuv, median), np.uint8).max(axis=2)
     around = (radius >= 0.985 * face_radius) & (radius <= 1.6 * face_radius) & ~band.astype(bool)
     if not around.any():
         return np.zeros(radius.shape, np.uint8), median
@@ -385,14 +385,15 @@ def _widths(anomaly: NDArray[np.uint8], ends: Array, reach: float) -> Array:
     return np.array([lo, hi], float) / max(span / 3, 1.0)
 
 
-def tip_coloured(classes: NDArray[np.uint8], offset: Array) -> Array:
-    """Centres (photo pixels) of the tip-coloured pieces of a class map, specks removed."""
-    from archer.vision.arrows import _despeckle
-    from archer.vision.render import TIP
+def tip_coloured(
+    classes: NDArray[np.uint8], offset: Array, pieces: NDArray[np.uint8] | None = None
+) -> Array:
+    """Centres (photo pixels) of the tip-coloured pieces of a class map, specks removed
+    (``pieces``: :func:`archer.vision.arrows.tip_pieces` of it, where already found)."""
+    from archer.vision.arrows import tip_pieces
 
-    n, _, _, centres = cv2.connectedComponentsWithStats(
-        _despeckle((classes == TIP).astype(np.uint8)), connectivity=8
-    )
+    pieces = tip_pieces(classes) if pieces is None else pieces
+    n, _, _, centres = cv2.connectedComponentsWithStats(pieces, connectivity=8)
     return np.asarray(centres[1:n], float).reshape(-1, 2) + offset
 
 
