@@ -3,6 +3,9 @@
 Run from the source checkout: ``python benchmarks/bench_robust_cost.py [--trials 200]``. Each row
 runs one session on a smooth map R^d → R^m (:func:`archer.tasks.general.smooth_map`) with BLAS
 held to one thread, and times only the learner's ``ask`` and ``tell``. The goal: under 2 ms.
+The change detector's first test imports ``scipy.stats`` (about a second, once per process);
+that import is done before the timing, so it is not charged to whichever session first runs
+the detector.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from time import perf_counter
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from archer.learners.forgetting import change_threshold
 from archer.learners.robust import RobustARCHER
 from archer.tasks.general import smooth_map
 
@@ -43,6 +47,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"| d | m | mean ms / trial ({args.trials} trials) | max ms, last 20 trials |")
     print("|---:|---:|---:|---:|")
+    change_threshold(2, 10, 1e-3)  # the one-time import of scipy.stats (module docstring)
     with threadpool_limits(limits=1, user_api="blas"):
         for d, m in SHAPES:
             mean, late = per_trial(d, m, args.trials)
