@@ -14,8 +14,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over the
    2(d + 1) trials nearest the centre x_c (5(d + 1) once noise is seen), weights
    w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) at distance g_i: without noise the nearest
-   trials decide and the centre is interpolated (ARCHER's secant step); with noise many trials
-   are averaged.
+   trials decide, and the centre and the newest trial are interpolated (ARCHER's secant step;
+   the model holds the secant along the last step, as DFO-LS's interpolation set always takes
+   the newest point); with noise many trials are averaged.
 3. **Step** (:func:`lm_step`): the Levenberg–Marquardt step, min ‖a − r_T + J δ‖ subject to
    ‖δ‖ ≤ Δ, from the centre x_c.
 4. **Trust region** (:func:`update_radius`): ρ = actual / predicted reduction of ‖r − r_T‖²
