@@ -47,11 +47,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    12 step predictions (a curved problem's first few misses can look like a plateau, and
    forgetting discards the trials the centre rests on) or on misses of the shortest steps at
    least as large as of the longest (which no curvature explains: a face that moved), or on
-   trials
-   that came from another session
-   (:meth:`~archer.learners.base.Learner.from_history`). Without noise, the offsets of
-   converging trials drift with the curvature alone, and the detector would take that for a
-   change.
+   trials that came from another session (:meth:`~archer.learners.base.Learner.from_history`).
+   Without noise, the offsets of converging trials drift with the curvature alone, and the
+   detector would take that for a change.
 10. **Bounds** (``lower``, ``upper``; none by default): a joint limit, a bow's top speed.
     Every proposal lies within them. A step that would leave the box is
     :func:`bounded_step`'s: the components it would take out stay at their bounds and the
@@ -185,11 +183,16 @@ def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]
     infinite = np.isinf(weights)
     if not infinite.any() and not weights.sum() > 0:  # every weight underflowed: all alike
         weights = np.ones_like(weights)
+    several = infinite.sum() > 1
+    first = int(np.argmax(infinite))
+    if several:  # differences from the first exact trial (the centre): nothing lost near it
+        x_ref, r_ref = x[first], feedback[first]
+    else:  # the weighted means x̄, r̄
+        p = infinite / infinite.sum() if infinite.any() else weights / weights.sum()
+        x_ref, r_ref = p @ x, p @ feedback
+    dx, dr = x - x_ref, feedback - r_ref
     exact = np.zeros((feedback.shape[1], x.shape[1]))
-    if infinite.sum() > 1:  # J on the span of the exact trials, the rest fitted around it
-        first = int(np.argmax(infinite))  # the reference (the centre): differences from it
-        x_mean, r_mean = x[first], feedback[first]  # lose nothing to rounding near it
-        dx, dr = x - x_mean, feedback - r_mean
+    if several:  # J on the span of the exact trials, the rest fitted around it
         others = infinite.copy()
         others[first] = False
         u, s, vt = np.linalg.svd(dx[others], full_matrices=False)
@@ -197,15 +200,11 @@ def fit_affine(x: Array, feedback: Array, weights: Array) -> tuple[Array, Array]
         exact = ((dr[others].T @ u[:, keep]) / s[keep]) @ vt[keep]
         dr = dr - dx @ exact.T
         dx = dx - (dx @ vt[keep].T) @ vt[keep]
-    else:
-        p = infinite / infinite.sum() if infinite.any() else weights / weights.sum()
-        x_mean, r_mean = p @ x, p @ feedback
-        dx, dr = x - x_mean, feedback - r_mean
     finite = np.where(infinite, 0.0, weights)
     root = np.sqrt(finite / finite.max()) if finite.max() > 0 else finite
     coef, *_ = np.linalg.lstsq(root[:, None] * dx, root[:, None] * dr, rcond=_RCOND)
     jac: Array = coef.T + exact
-    return r_mean - jac @ x_mean, jac
+    return r_ref - jac @ x_ref, jac
 
 
 def lm_step(residual: Array, jac: Array, radius: float) -> tuple[Array, bool]:
@@ -666,9 +665,10 @@ class RobustARCHER(Learner):
         return start
 
     def _noisy(self) -> bool:
-        """Whether the noise seen is more than rounding: σ̂ above 10⁻⁸ of the largest miss
-        told (item 9; a noise-free system's misses still wobble at the rounding of its
-        arithmetic)."""
+        """Whether the noise seen is more than rounding and enough to forget by: σ̂ above 10⁻⁸
+        of the largest miss told (a noise-free system's misses still wobble at the rounding of
+        its arithmetic), read from at least 12 step predictions or from misses that do not
+        shrink at all with the step (:meth:`_misses_flat`) (item 9)."""
         if self.sigma2 == 0 or not self._distances:
             return False
         if len(self._errors) < _CHANGE_EVIDENCE and not self._misses_flat():
