@@ -366,8 +366,12 @@ def test_more_outputs_than_inputs_converges_to_a_stationary_point_and_says_so():
         return np.array([x[0] - 1, x[1] - 2, x[0] + x[1] - 1, x[0] * x[1]])
 
     learner = RobustARCHER([0.0, 0.0], seed=0)
-    drive(learner, f, 60)
-    assert learner.stationary and learner.best.distance > 1.0
+    drive(learner, f, 40)
+    verdicts = []
+    for _ in range(60):  # it keeps probing at the rounding scale: the verdict must hold
+        drive(learner, f, 1)
+        verdicts.append(learner.stationary)
+    assert all(verdicts) and learner.best.distance > 1.0
     zero = RobustARCHER([-1.2, 1.0], seed=0)
     drive(zero, rosenbrock, 60)
     assert not zero.stationary

@@ -70,6 +70,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from archer._validation import Array, brief
 from archer.learners.base import Learner
@@ -86,6 +87,8 @@ _CHANGE_EVIDENCE = 12  # step predictions before a plateau that still falls a li
 # on forgetting [ours]: four per third of noise_level's test; six steps are enough to weight a
 # fit by the noise, not to throw trials away (a curved noise-free problem's first misses can
 # look like a plateau)
+_SECANT_GAP = 1e3  # the stationarity test's secant uses trials this many rounding lengths away
+# (10⁻¹⁰ relative: rounding then moves J by about 10⁻⁶, well below the test's 10⁻⁴) [ours]
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 
@@ -136,13 +139,13 @@ def simplex_probes(frame: Array, count: int) -> Array:
     return out
 
 
-def nearest(gaps: Array, count: int) -> Array:
+def nearest(gaps: Array, count: int) -> NDArray[np.intp]:
     """Indices of the ``count`` smallest gaps, ascending, and of every gap tied with the last.
 
     Selection by value (to ``_TIE`` relative), so that trials at equal distances (steps of exactly
     Δ) are taken or left together, whatever the rounding.
     """
-    order: Array = np.argsort(gaps, kind="stable")  # type: ignore[assignment]
+    order = np.argsort(gaps, kind="stable")
     if gaps.size <= count:
         return order
     cut = gaps[order[count - 1]] * (1 + _TIE)
@@ -482,15 +485,16 @@ class RobustARCHER(Learner):
         """Whether the centre is a stationary point of ‖r − r_T‖² that misses the target.
 
         True when the gradient g = Jᵀ F is below 10⁻⁴ ‖J‖ ‖F‖ (F = a − r_T at the centre, J
-        the secant of the 5(d + 1) trials nearest it, :meth:`_wide_map`: a tangent fitted
-        from the last few trials, at the rounding scale, is good to 10⁻³ only; scale-free):
+        the secant of the 5(d + 1) trials nearest it at least 10³ rounding lengths away,
+        :meth:`_wide_map`: a fit to trials at the rounding scale, where a converged session
+        keeps probing, is good to 10⁻³ only; scale-free):
         the remaining miss is orthogonal to every change θ can make. A component of g that
         points out of the bounds at a centre on them counts as zero (the projected gradient).
         """
         if self._probes is None or self.n_told <= len(self._probes):
             return False
         a = self._fit(self.centre)[0]
-        jac = self._wide_map(self.centre, self.n_told)
+        jac = self._wide_map(self.centre, self.n_told, _SECANT_GAP * self._rounding())
         assert self.target is not None
         residual = a - self.target
         size = np.linalg.norm(jac, 2) * np.linalg.norm(residual)
@@ -739,13 +743,17 @@ class RobustARCHER(Learner):
             weights, same = np.append(weights, 0.0), np.append(same, True)
         return x, feedback, np.where(same, np.inf, weights)
 
-    def _wide_map(self, centre: int, end: int) -> Array:
+    def _wide_map(self, centre: int, end: int, least_gap: float = 0.0) -> Array:
         """J of the unweighted affine fit to the 5(d + 1) trials before ``end`` nearest trial
-        ``centre``: a secant over the scale those trials span, not a tangent at the finest one
-        (which a converged session knows only to rounding)."""
+        ``centre`` (besides it, only those at least ``least_gap`` from it, where d + 1 are): a
+        secant over the scale those trials span, not a tangent at the finest one (which a
+        converged session knows only to rounding)."""
         x_all, feedback_all = self._arrays()
         x = x_all[:end] - x_all[centre]
-        order = nearest(np.sqrt(np.einsum("ij,ij->i", x, x)), 5 * (x.shape[1] + 1))
+        gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
+        use = np.flatnonzero((gaps >= least_gap) | (gaps == 0))
+        use = use if use.size > x.shape[1] + 1 else np.arange(gaps.size)
+        order = use[nearest(gaps[use], 5 * (x.shape[1] + 1))]
         return fit_affine(x[order], feedback_all[:end][order], np.ones(order.size))[1]
 
     def _store(self, key: tuple[Any, ...], value: Any) -> None:
