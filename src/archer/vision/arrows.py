@@ -110,7 +110,7 @@ def _despeckle(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
     """
     cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))  # symmetric: no shift
     opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross)
-    _, labels = cv2.connectedComponents(mask, connectivity=8)
+    labels = np.asarray(cv2.connectedComponents(mask, connectivity=8)[1], np.intp)
     kept = np.zeros(int(labels.max()) + 1, np.uint8)
     kept[labels[opened > 0]] = 1
     kept[0] = 0
