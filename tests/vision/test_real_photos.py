@@ -255,3 +255,25 @@ def test_a_straw_boss_edge_in_pieces_gives_the_orientation():
     found = detect(shot.image, config=config, previous=shot.previous)
     assert found.orientation == "boss or paper edges"
     assert found.reliable and _error(found, shot.hit) < 0.005
+
+
+def test_a_straw_boss_seen_at_half_size_keeps_its_edges():
+    """Photo 93 of the typical set (roll −2.5°): the edges are looked for in the boss's region
+    reduced to at most 400 pixels. Averaged over 2 × 2 blocks its straw keeps the edges whole
+    (the roll within 0.1°, the hit an answer within 5 mm); sampled every second pixel, the
+    grain aliased into specks that cut the edges into pieces scattering by 1–6°, no
+    direction won and a level camera was assumed (confidence 0.00, 2 cm off)."""
+    import zlib
+
+    from archer.vision.detect import _orientation, check_image, find_face
+    from archer.vision.scenes import SETS, make_sample
+
+    key = zlib.crc32(b"typical")
+    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, 93)))
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    image = check_image(shot.image)
+    _, orientation = _orientation(image, find_face(image, None, config), config)
+    assert orientation.source == "boss or paper edges"
+    assert abs(orientation.rotation_deg - shot.roll_deg) < 0.1
+    found = detect(shot.image, config=config, previous=shot.previous)
+    assert found.reliable and _error(found, shot.hit) < 0.005

@@ -381,10 +381,14 @@ def _orientation(
     found = from_marker(roi, small @ shift)
     if found is None:  # the edges at most 400 pixels wide: long segments keep their angle
         j = max(1, int(np.ceil(max(roi.shape) / 400)))
-        edges = roi if j == 1 else np.ascontiguousarray(roi[::j, ::j])
-        found = from_edges(
-            edges, small @ shift @ np.diag([float(j), float(j), 1.0]), face.face_px / (k * j)
-        )
+        # averaged over j × j blocks, not sampled: a straw boss's grain sampled aliases into
+        # specks that break its edges into short pieces [ours]; block (x, y) is centred on
+        # pixel (j x + (j − 1)/2, j y + (j − 1)/2)
+        size = (roi.shape[1] // j, roi.shape[0] // j)
+        edges = roi if j == 1 else cv2.resize(roi, size, interpolation=cv2.INTER_AREA)
+        half = (j - 1) / 2
+        blocks = np.array([[float(j), 0.0, half], [0.0, float(j), half], [0.0, 0.0, 1.0]])
+        found = from_edges(edges, small @ shift @ blocks, face.face_px / (k * j))
     if found is None:
         return level, Orientation(0.0, "assumed level", ASSUMED_ROLL_SIGMA_DEG)
     return rotate_plane(level, found.rotation_deg), found
