@@ -385,7 +385,11 @@ def _orientation(
         # specks that break its edges into short pieces [ours]; block (x, y) is centred on
         # pixel (j x + (j − 1)/2, j y + (j − 1)/2)
         size = (roi.shape[1] // j, roi.shape[0] // j)
-        edges = roi if j == 1 else cv2.resize(roi, size, interpolation=cv2.INTER_AREA)
+        edges = (
+            roi
+            if j == 1
+            else np.asarray(cv2.resize(roi, size, interpolation=cv2.INTER_AREA), np.uint8)
+        )
         half = (j - 1) / 2
         blocks = np.array([[float(j), 0.0, half], [0.0, float(j), half], [0.0, 0.0, 1.0]])
         found = from_edges(edges, small @ shift @ blocks, face.face_px / (k * j))
