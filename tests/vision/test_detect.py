@@ -134,3 +134,22 @@ def test_config_checks_name_the_field():
         DetectorConfig(tip_area_range=(0.5, 0.9))
     with pytest.raises(ValueError, match="face_diameter"):
         DetectorConfig(face_diameter=0.0)
+
+
+def test_a_tip_inside_a_tip_coloured_surround_is_a_blob():
+    """Green paper or a green boss around the face makes one tip-coloured piece with the face
+    in its hole; the tip on the face, inside that hole, is a piece of its own (every piece's
+    outer boundary is searched, not only the outermost ones)."""
+    from archer.vision.arrows import find_blobs
+    from archer.vision.render import TIP
+
+    v, u = np.mgrid[0:200, 0:200]
+    r = np.hypot(u - 100, v - 100)
+    classes = np.zeros((200, 200), np.uint8)
+    classes[(r >= 80) & (r <= 95)] = TIP  # the surround, 1 mm pixels
+    classes[np.hypot(u - 130, v - 100) <= 15] = TIP  # a 3 cm tip 3 cm right of the centre
+    g_m = np.array([[0.001, 0.0, -0.1], [0.0, 0.001, -0.1], [0.0, 0.0, 1.0]])
+    blobs = find_blobs(classes, np.zeros(2), g_m, 0.03, 0.07)
+    tips = [b for b in blobs if np.allclose(b.centre, [0.03, 0.0], atol=0.001)]
+    assert len(tips) == 1 and tips[0].area_ratio == pytest.approx(1.0, abs=0.1)
+    assert len(blobs) == 2  # and the surround, centred on the face, far larger than a tip

@@ -141,7 +141,11 @@ def find_blobs(
     where already found.
     """
     pieces = tip_pieces(classes) if pieces is None else pieces
-    contours, _ = cv2.findContours(pieces, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    # every piece's outer boundary, also of a piece inside another's hole (a tip on a face
+    # whose paper or boss has the tip's colour): the top level of the two-level hierarchy
+    found, hierarchy = cv2.findContours(pieces, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    outer = [] if hierarchy is None else np.flatnonzero(hierarchy[0][:, 3] < 0)
+    contours = [found[int(i)] for i in outer]
     groups: list[tuple[Array, Array]] = []  # (plane centre, image points)
     for contour in contours:
         pts = contour[:, 0, :].astype(float)
