@@ -3,7 +3,9 @@
 The general study's ``map4x4_scaled`` is a smooth map R⁴ → R⁴ whose θ is scaled by
 D = (10³, 1, 10⁻³, 10): a step of 1 in θ₁ does what a step of 10⁻⁶ does in θ₃. With one step
 for every component (the default scale 0.1·max(‖θ₀‖∞, 1)), the learner probes θ₃ a million
-times too far. Told ``scale=D * s`` it works as on the unscaled map.
+times too far; it recovers (it tries θ₀ itself and stretches its trust region along the
+components the feedback barely sees), but slowly, and often not within the budget. Told
+``scale=D * s`` it works as on the unscaled map.
 
 Run it: ``python examples/badly_scaled.py`` (``--sessions N``). Prints, for the default scale and
 the per-component one, the first trial of each session within the task's radius (200 trials;

@@ -17,10 +17,12 @@ from archer.learners.robust import (
     noise_radius,
     random_frame,
     simplex_probes,
+    step_scaling,
     update_radius,
 )
 from archer.runs.session import run_session
 from archer.tasks.archery import ArcheryTask
+from archer.tasks.general.maps import smooth_map
 from archer.tasks.general.mgh import mgh
 
 
@@ -227,7 +229,7 @@ def test_geometry_step_after_a_failed_step_explores_the_direction_the_warmup_lef
     plane = learner.history.thetas - learner.recommendation
     theta = learner.ask()
     assert learner.counters.get("geometry_steps", 0) == 0  # a well-conditioned plane: a step
-    learner.tell(theta, [300.0, -200.0])  # the step failed
+    learner.tell(theta, learner.history.feedback[learner.centre])  # the step failed: no closer
     theta = learner.ask()
     normal = np.linalg.svd(plane)[2][-1]
     out_of_plane = abs((theta - learner.recommendation) @ normal)
@@ -458,3 +460,63 @@ def test_a_state_whose_columns_disagree_is_refused_naming_both_lengths():
     state["feedback"] = state["feedback"][:-1]
     with pytest.raises(ValueError, match="5 thetas but 4 feedback rows"):
         RobustARCHER.from_state(state)
+
+
+# ---------------------------------------------------------------- a badly scaled θ
+
+
+def test_step_scaling_stretches_only_columns_50_times_weaker_and_only_with_m_at_least_d():
+    jac = np.array([[2.0, 0.5, 1e-3], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    top = np.linalg.norm(jac[:, 0])
+    assert np.allclose(step_scaling(jac), [1.0, 1.0, 50 * 1e-3 / top], rtol=1e-12)
+    assert np.allclose(step_scaling(jac * 1e5), step_scaling(jac), rtol=1e-12)  # scale-free in r
+    assert np.array_equal(step_scaling(jac[:2]), np.ones(3))  # m < d: the least-norm step
+    assert np.array_equal(step_scaling(np.zeros((3, 3))), np.ones(3))
+
+
+def test_the_region_reaches_farther_along_a_component_the_feedback_barely_sees():
+    """r = A θ with a second column 10⁴ times weaker and a far target: the first step is cut
+    at ‖D δ‖ = Δ, so it goes farther than Δ along the weak component (a round region would
+    stop it at Δ)."""
+    a = np.array([[1.0, 1e-4], [0.5, -2e-4]])
+    learner = RobustARCHER([0.0, 0.0], [3.0, 5.0], seed=0, scale=1.0)
+    drive(learner, lambda th: a @ th, 3)
+    centre = learner.recommendation
+    theta = learner.ask()
+    stretch = step_scaling(learner._fit(learner.centre)[1])
+    step = theta - centre
+    assert stretch[1] < 1e-2 and stretch[0] == 1.0
+    assert np.linalg.norm(step) > 10 * learner.radius
+    assert np.linalg.norm(stretch * step) == pytest.approx(learner.radius)
+
+
+def test_the_start_is_tried_when_the_first_step_shows_the_warmup_said_nothing_of_it():
+    """map4x4_scaled: one scale for components whose natural lengths differ by 10⁶ puts every
+    warm-up vertex some 10¹⁵ times worse than θ₀; the first step meets a curvature that alone
+    explains the best vertex's miss, so θ₀ is the next trial. On Rosenbrock it never is."""
+    task = smooth_map(4, 4, scales=(1e3, 1.0, 1e-3, 10.0))
+    learner = RobustARCHER(task.theta0, seed=0)
+    drive(learner, lambda th: task.evaluate(th).feedback, 6)  # 5 vertices and the first step
+    assert np.array_equal(learner.ask(), task.theta0)
+    assert learner.counters["start_probes"] == 1
+    plain = RobustARCHER([-1.2, 1.0], seed=0)
+    drive(plain, rosenbrock, 30)
+    assert plain.counters.get("start_probes", 0) == 0
+    assert not any(np.array_equal(t, [-1.2, 1.0]) for t in plain.history.thetas)
+
+
+def test_a_badly_scaled_theta_gets_within_a_tenth_of_the_start_miss():
+    """Both rules together: from θ₀ (tried) with the region stretched along the components the
+    scale misjudges, most sessions reach f ≤ 0.1 f(θ₀) in 200 trials (none without either)."""
+    task = smooth_map(4, 4, scales=(1e3, 1.0, 1e-3, 10.0))
+    reached = 0
+    for seed in range(5):
+        learner = RobustARCHER(task.theta0, seed=seed)
+        best = np.inf
+        for _ in range(200):
+            theta = learner.ask()
+            r = task.evaluate(theta).feedback
+            learner.tell(theta, r)
+            best = min(best, float(r @ r))
+        reached += best <= 0.1 * task.f0
+    assert reached >= 3

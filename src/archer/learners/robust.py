@@ -10,7 +10,11 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 1. **Warm-up**: min(m, d) + 1 vertices of a randomly oriented regular simplex of radius 1 (in
    x) around θ₀, enough for a first map on the subspace they span (ARCHER's N = 3 for the
    2-D archery feedback). If that first map is nearly blind (σ_min / σ_max of J below 1/3),
-   one probe along the least-explored direction comes before the first step.
+   one probe along the least-explored direction comes before the first step. θ₀ itself is
+   not tried, unless the first step shows the warm-up said nothing of it: the curvature that
+   step met, ‖miss‖ / ‖δ‖², would alone at the warm-up's radius account for a miss as large as
+   the best trial's (a scale far too long for some component of θ puts every vertex far
+   worse than the start); then θ₀ is the next trial (``start_probes``).
 2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over the
    2(d + 1) trials nearest the centre x_c (5(d + 1) once noise is seen), weights
    w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) at distance g_i: without noise the nearest
@@ -18,7 +22,10 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    the model holds the secant along the last step, as DFO-LS's interpolation set always takes
    the newest point); with noise many trials are averaged.
 3. **Step** (:func:`lm_step`): the Levenberg–Marquardt step, min ‖a − r_T + J δ‖ subject to
-   ‖δ‖ ≤ Δ, from the centre x_c.
+   ‖D δ‖ ≤ Δ, from the centre x_c. D = 1 (a round region) but along a component whose column
+   of J is more than 50 times weaker than the strongest (θ badly scaled for one scale; m ≥ d
+   only), where the region reaches farther (:func:`step_scaling`, MINPACK's column scaling
+   where it is needed).
 4. **Trust region** (:func:`update_radius`): ρ = actual / predicted reduction of ‖r − r_T‖²
    decides Δ (DFO-LS's rule [CFMR19]), which never falls below a resolution ρ_res. ρ_res falls
    by 10 only when steps of ρ_res are done: a failed step of that length in well-explored
@@ -58,8 +65,8 @@ the feedback comes from the feedback itself (its residuals and their estimated n
     falls only slowly (a faster arrow flies flatter, so the miss falls towards a limit as the
     speed grows) stops at the bound.
 
-Counters: ``geometry_steps``, ``trust_shrink``, ``trust_grow``, ``resolution_cuts``,
-``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
+Counters: ``geometry_steps``, ``start_probes``, ``trust_shrink``, ``trust_grow``,
+``resolution_cuts``, ``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
 :attr:`RobustARCHER.stationary` says when the centre is a stationary point of ‖r − r_T‖² that
 does not reach the target (more outputs than inputs).
 """
@@ -88,6 +95,12 @@ _CHANGE_EVIDENCE = 12  # step predictions before a plateau that still falls a li
 # look like a plateau)
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
+_WEAK = 50.0  # a column of J this many times below the largest marks a component the scale
+# misjudges, along which the trust region is stretched (:func:`step_scaling`) [ours]; within
+# it the region stays round: the columns of an estimated J differ by up to ~50 on well-scaled
+# MGH problems, and stretching by all of them (MINPACK's full scaling) costs trials there
+# (general study, 40 sessions: Rosenbrock 24.9 -> 28.5, Beale 13.1 -> 17.9, Brown-Dennis
+# solved in none); 10 slows the arms and Freudenstein-Roth, 300 leaves map4x4_scaled stuck
 
 
 def default_scale(theta0: Array) -> float:
@@ -278,6 +291,29 @@ def bounded_step(residual: Array, jac: Array, radius: float, lower: Array, upper
     return better
 
 
+def step_scaling(jac: Array) -> Array:
+    """D, the trust region's stretch per component: the step obeys ‖D δ‖ ≤ Δ.
+
+    D_j = min(1, 50 ‖J_j‖ / max_k ‖J_k‖): a component whose column moves the feedback more
+    than 50 times less per unit than the strongest one is one the scale misjudges (θ badly
+    scaled: one scale for components whose natural lengths differ by orders of magnitude),
+    and the region reaches 1 / D_j times farther along it, so that a component the steps need
+    is not held to the length that the strongest, most curved one allows (Marquardt's and
+    MINPACK's column scaling [M78], only where the columns differ by more than 50). Elsewhere
+    D = 1, the round region. Only with m ≥ d: with fewer outputs than inputs many steps fit
+    the model, the least-norm one is taken, and stretching would pick another (one that moves
+    the weak components most) rather than reach a component no other can replace. Scale-free
+    in θ and in the feedback. A zero or non-finite J gives D = 1.
+    """
+    m, d = jac.shape
+    cols = np.sqrt(np.einsum("ij,ij->j", jac, jac))
+    top = float(cols.max()) if cols.size else 0.0
+    if m < d or not 0 < top < np.inf:
+        return np.ones(d)
+    out: Array = np.minimum(1.0, np.maximum(_WEAK * cols / top, 1e-150))
+    return out
+
+
 def _norm(v: Array) -> float:
     """‖v‖ without overflow in the squares (inf only when an entry is)."""
     top = float(np.max(np.abs(v))) if v.size else 0.0
@@ -439,6 +475,7 @@ class RobustARCHER(Learner):
         self._probes: Array | None = None
         self._pending: dict[str, Any] | None = None  # what the last ask proposed, and why
         self._geometry_due = False
+        self._start_due = False  # θ₀ is probed next (:meth:`_start_unseen`)
         self._aim_wide = False  # the next step is a long aim at a new target (retarget)
         self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
         self._cache: tuple[Array, Array] | None = None
@@ -514,6 +551,10 @@ class RobustARCHER(Learner):
             # (the very first trial comes before the feedback's size, and the simplex, is known)
             start = self.theta0 / self.scale
             return self._theta(start + self._inward(start, 0.5**rounds * first))
+        if self._start_due:  # 1. the warm-up said nothing of θ₀ (:meth:`_start_unseen`)
+            self._start_due = False
+            self._count("start_probes")
+            return self.theta0.copy()  # (within the bounds: checked when the learner is made)
         x = self._x()
         x_c = x[self.centre]
         a, jac = self._fit(self.centre)  # 2. the fit
@@ -534,11 +575,10 @@ class RobustARCHER(Learner):
             if direction is not None:
                 self._count("geometry_steps")
                 return self._theta(x_c + self._inward(x_c, self.rho * direction))
+        stretch = step_scaling(jac)  # 3. the region, stretched along badly scaled components
         while True:
-            step = bounded_step(  # 3. the step
-                residual, jac, self.radius, self._lower - x_c, self._upper - x_c
-            )
-            length = float(np.linalg.norm(step))
+            step = self._step(residual, jac, stretch, x_c)  # 3. the step
+            length = float(np.linalg.norm(stretch * step))
             after = residual + jac @ step
             closer = after @ after <= 0.01 * (residual @ residual)
             if length >= 0.5 * self.rho or (closer and length >= self._rounding()):
@@ -562,8 +602,21 @@ class RobustARCHER(Learner):
             "predicted": float(after @ after),
             "prediction": (a + jac @ step).tolist(),
             "step": float(np.linalg.norm(step)),
+            "length": float(np.linalg.norm(stretch * step)),
         }
         return theta
+
+    def _step(self, residual: Array, jac: Array, stretch: Array, x_c: Array) -> Array:
+        """:func:`bounded_step` in the region ‖D δ‖ ≤ Δ, D = ``stretch`` (:func:`step_scaling`):
+        the round region's step of J D⁻¹ in η = D δ, mapped back (bit for bit the round step
+        where D = 1)."""
+        if np.all(stretch == 1.0):
+            return bounded_step(residual, jac, self.radius, self._lower - x_c, self._upper - x_c)
+        with np.errstate(over="ignore"):  # a bound at ±inf stays one
+            lower, upper = (self._lower - x_c) * stretch, (self._upper - x_c) * stretch
+        eta = bounded_step(residual, jac / stretch, self.radius, lower, upper)
+        out: Array = eta / stretch
+        return out
 
     def _geometry_length(self) -> float:
         """The length of a probe after a failed step: max(min(g_far / 10, Δ), ρ), g_far the
@@ -767,6 +820,8 @@ class RobustARCHER(Learner):
                 *self._errors[1 - _STEP_MEMORY :],
                 (float(miss @ miss), pending["step"]),
             ]
+            if len(self._errors) == 1 and self.n_told == self._warmup_size() + 1:
+                self._start_due = self._start_unseen(miss, pending)  # 1. right after the warm-up
             errors, steps = np.array(self._errors).T
             self.sigma2 = noise_level(errors, steps)
         changed = self._notice_change()
@@ -781,7 +836,8 @@ class RobustARCHER(Learner):
         if not stepped or changed:
             return  # a probe, a θ the learner did not propose, or a new system: no ratio test
         assert pending is not None
-        before, predicted, length = pending["before"], pending["predicted"], pending["step"]
+        before, predicted = pending["before"], pending["predicted"]
+        length = pending.get("length", pending["step"])  # in the region's metric (‖D δ‖)
         miss = feedback - self.target
         gain = before - predicted  # ≤ 0: the model sees no way down (a stationary point)
         ratio = (before - (float(miss @ miss) - self.sigma2)) / gain if gain > 0 else -np.inf
@@ -795,6 +851,22 @@ class RobustARCHER(Learner):
             self._geometry_due = True  # 5. blame the geometry before the resolution
         elif ratio < 0.1 and max(length, old) <= self.rho * (1 + _TIE):
             self._refine(self._fit(self.centre)[1])
+
+    def _start_unseen(self, miss: Array, pending: dict[str, Any]) -> bool:
+        """1. Whether θ₀ itself is worth a trial after the first step: the curvature that step
+        revealed, ĉ = ‖miss‖ / ‖δ‖², at the warm-up's radius 1 would alone account for a miss
+        as large as the centre's, ĉ ≥ ‖F‖. Then the warm-up's trials, all one scale from θ₀,
+        say nothing of θ₀ (a scale far too long for some component puts every one of them far
+        worse than the start) and θ₀ is probed, unless it was told already."""
+        length, before = float(pending["step"]), float(pending["before"])
+        if self.n_prior > 0 or not length > 0 or self._told(self.theta0):
+            return False
+        with np.errstate(over="ignore"):  # an overflowing curvature is simply large
+            return bool(float(np.linalg.norm(miss)) / length**2 >= np.sqrt(before))
+
+    def _told(self, theta: Array) -> bool:
+        """Whether ``theta`` is one of the told trials (exactly)."""
+        return any(np.array_equal(theta, t) for t in self._thetas)
 
     def _notice_change(self) -> bool:
         """A change of the system detected (more trials forgotten than before), counted in
@@ -872,6 +944,7 @@ class RobustARCHER(Learner):
             "frame": None if self._frame is None else self._frame.tolist(),
             "pending": pending,
             "geometry_due": self._geometry_due,
+            "start_due": self._start_due,
             "aim_wide": self._aim_wide,
             "forgotten": self.forgotten,
         }
@@ -891,5 +964,6 @@ class RobustARCHER(Learner):
             pending = {**pending, "theta": np.array(pending["theta"], dtype=float)}
         self._pending = pending
         self._geometry_due = bool(extra["geometry_due"])
+        self._start_due = bool(extra.get("start_due", False))
         self._aim_wide = bool(extra.get("aim_wide", False))
         self.forgotten = int(extra.get("forgotten", 0))
