@@ -497,8 +497,10 @@ def test_the_start_is_tried_when_the_first_step_shows_the_warmup_said_nothing_of
     task = smooth_map(4, 4, scales=(1e3, 1.0, 1e-3, 10.0))
     learner = RobustARCHER(task.theta0, seed=0)
     drive(learner, lambda th: task.evaluate(th).feedback, 6)  # 5 vertices and the first step
+    clone = RobustARCHER.from_state(learner.state_dict())
     assert np.array_equal(learner.ask(), task.theta0)
     assert learner.counters["start_probes"] == 1
+    assert np.array_equal(clone.ask(), task.theta0)  # the decision travels with the state
     plain = RobustARCHER([-1.2, 1.0], seed=0)
     drive(plain, rosenbrock, 30)
     assert plain.counters.get("start_probes", 0) == 0
