@@ -511,6 +511,18 @@ def test_the_start_is_tried_when_the_first_step_shows_the_warmup_said_nothing_of
     assert not any(np.array_equal(t, [-1.2, 1.0]) for t in plain.history.thetas)
 
 
+def test_with_fewer_outputs_than_inputs_the_start_is_not_tried_again():
+    """Archery (2 outputs, 3 parameters): in sessions 8, 53 and 56 the first step meets a
+    curvature that would call for θ₀ by the rule above, but without the region's stretch
+    (m ≥ d only) θ₀ alone rescues nothing, and the trial would be lost."""
+    task = ArcheryTask()
+    for seed in (8, 53, 56):
+        learner = RobustARCHER(task.theta0, seed=seed)
+        drive(learner, lambda th: task.evaluate(th).feedback, 8)
+        assert learner.counters.get("start_probes", 0) == 0
+        assert not any(np.array_equal(t, task.theta0) for t in learner.history.thetas)
+
+
 def test_a_badly_scaled_theta_gets_within_a_tenth_of_the_start_miss():
     """Both rules together: from θ₀ (tried) with the region stretched along the components the
     scale misjudges, most sessions reach f ≤ 0.1 f(θ₀) in 200 trials (none without either)."""
