@@ -228,6 +228,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1, help="joblib workers")
     parser.add_argument("--figures", type=Path, default=None, help="folder for the figures")
     args = parser.parse_args()
+    if args.figures is not None:  # before the run: a finished run is not lost to a bad folder
+        args.figures.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     firsts = tables(args.sessions, args.jobs) if args.sessions else {}
     n = args.drift_sessions
