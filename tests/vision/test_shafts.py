@@ -346,3 +346,31 @@ def test_two_shafts_are_refused_saying_whether_a_previous_photo_was_given():
         detect(both.image, config=config)
     with pytest.raises(MultipleArrows, match=r"two shafts .*, new since the previous photo"):
         detect(both.image, config=config, previous=empty.image)
+
+
+def test_a_line_is_a_shadow_only_if_every_surface_it_crosses_is_darkened():
+    """A grey shaft on white paper passes for darkened paper, but on the ring it crosses it
+    keeps its own colour: the line's shaded share is that of the surface where it is least
+    (0 here), not of all its pixels (0.75). A shadow darkens both (1.0)."""
+    from archer.vision.shaft import _shaded_share
+
+    surface = np.r_[np.zeros(30, int), np.full(10, 5)]  # 30 pixels off the face, 10 on white
+    shaft = np.r_[np.ones(30, bool), np.zeros(10, bool)]
+    assert _shaded_share(shaft, surface) == 0.0
+    assert _shaded_share(np.ones(40, bool), surface) == 1.0
+    few = np.r_[np.zeros(38, int), np.full(2, 5)]  # 2 pixels on the ring are not judged alone
+    assert _shaded_share(np.r_[np.ones(38, bool), np.zeros(2, bool)], few) == 1.0
+
+
+@pytest.mark.parametrize("i", [5, 74])
+def test_a_shaft_mostly_over_the_paper_is_not_taken_for_a_shadow(i):
+    """Photos 5 and 74: grey-blue shafts whose pixels over the white paper pass for darkened
+    paper (63 % and 62 % of their lines' anomalies) while on the face they do not. Refused as
+    "no shaft" while a line of mostly shaded pixels counted as a shadow."""
+    shot = _real_arrow(i)
+    found = detect(
+        shot.image,
+        config=DetectorConfig(face_diameter=shot.face_diameter),
+        previous=shot.previous,
+    )
+    assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01

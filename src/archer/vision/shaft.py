@@ -228,6 +228,8 @@ def _lines(
     v, x = np.nonzero(anomaly)
     pts = np.c_[x, v].astype(float)
     dark = shaded[v, x]
+    radius = np.hypot(*to_plane(to_face, pts).T) if len(pts) else np.zeros(0)
+    surface = np.where(radius < 0.985, np.clip(np.ceil(radius / 0.2), 1, 5), 0).astype(int)
     lines = []
     for group in _clusters(seg, half):
         p0, u = group[0, :2], _unit(group[0])
@@ -235,8 +237,24 @@ def _lines(
         rel = pts - p0
         t, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
         on = (d <= half) & (t >= run[0]) & (t <= run[1])
-        lines.append(_Line(p0, u, run, float(dark[on].mean()) if on.any() else 0.0))
+        lines.append(_Line(p0, u, run, _shaded_share(dark[on], surface[on])))
     return sorted(lines, key=lambda line: -line.length)
+
+
+def _shaded_share(dark: NDArray[np.bool_], surface: NDArray[np.int_]) -> float:
+    """The share of a line's anomalies that are shaded ring colours, on the surface (a ring's
+    colour, or the boss and paper around the face) where it is least: a shadow takes light
+    from every surface it crosses, while a shaft keeps its own colour, which passes for a
+    darkened surface on some (a grey shaft on white paper) but not on all. Surfaces holding
+    fewer than a fifth of the line's pixels (and 5) are not judged alone [ours]."""
+    if not dark.size:
+        return 0.0
+    counts = np.bincount(surface, minlength=6)
+    shaded = np.bincount(surface, weights=dark.astype(float), minlength=6)
+    judged = counts >= max(5.0, 0.2 * dark.size)
+    if not judged.any():
+        return float(dark.mean())
+    return float((shaded[judged] / counts[judged]).min())
 
 
 def _refine(
