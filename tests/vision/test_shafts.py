@@ -87,6 +87,13 @@ def _real_arrow(i):
     return make_sample(SETS["real_arrow"], np.random.SeedSequence(2026, spawn_key=(key, i)))
 
 
+def _assert_answered(shot):
+    """The shot is answered (confidence ≥ 0.5) within 1 cm, told only the face's diameter."""
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    found = detect(shot.image, config=config, previous=shot.previous)
+    assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01
+
+
 def test_a_thin_shaft_that_would_blend_into_the_next_ring_is_refused():
     """Photo 8: a grey shaft 2.2 pixels wide on the black ring, its visible run ending at the
     white ring. Its colour measured on black (mixed with black) is 6.4σ from white, but on
@@ -106,13 +113,7 @@ def test_a_shaft_whose_colour_stands_out_on_the_next_ring_is_answered(i):
     """Photos 4 and 47: shafts 6.9 and 6.5 pixels wide (their cores unmixed), far from the
     colour of the ring past their end (24σ and 12σ). Refused while any ring past the end that
     was nearer their colour than the ring they end on counted as hiding them."""
-    shot = _real_arrow(i)
-    found = detect(
-        shot.image,
-        config=DetectorConfig(face_diameter=shot.face_diameter),
-        previous=shot.previous,
-    )
-    assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01
+    _assert_answered(_real_arrow(i))
 
 
 @pytest.mark.parametrize("i", [66, 181])
@@ -367,10 +368,4 @@ def test_a_shaft_mostly_over_the_paper_is_not_taken_for_a_shadow(i):
     """Photos 5 and 74: grey-blue shafts whose pixels over the white paper pass for darkened
     paper (63 % and 62 % of their lines' anomalies) while on the face they do not. Refused as
     "no shaft" while a line of mostly shaded pixels counted as a shadow."""
-    shot = _real_arrow(i)
-    found = detect(
-        shot.image,
-        config=DetectorConfig(face_diameter=shot.face_diameter),
-        previous=shot.previous,
-    )
-    assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01
+    _assert_answered(_real_arrow(i))

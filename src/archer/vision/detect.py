@@ -56,6 +56,7 @@ from archer.vision.face import (
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
 from archer.vision.render import TIP
 from archer.vision.shaft import (
+    ON_FACE,
     SMALL_TIP_PX,
     Entry,
     Region,
@@ -65,6 +66,7 @@ from archer.vision.shaft import (
     caps_a_shaft,
     find_shaft_entry,
     off_face,
+    predicted_ring,
     shaded_rings,
     tip_coloured,
 )
@@ -591,9 +593,9 @@ def _shaft_maps(
     anomaly = anomalies(face.classes, radius, band, r) | around
     if new is not None:
         anomaly &= new.astype(np.uint8)
-    ring = np.clip(np.ceil(radius / (0.2 * r)), 1, 5).astype(int)
+    ring = predicted_ring(radius, r).astype(int)
     ring_yuv = _ring_yuv(face.colours).astype(np.float32)  # shaded_rings works in float32
-    expected = np.where((radius < 0.985 * r)[..., None], ring_yuv[ring - 1], background)
+    expected = np.where((radius < ON_FACE * r)[..., None], ring_yuv[ring - 1], background)
     return anomaly, shaded_rings(face.yuv, expected)
 
 

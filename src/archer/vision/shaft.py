@@ -93,6 +93,15 @@ class Shaft:
     continues: NDArray[np.bool_]
 
 
+ON_FACE = 0.985  # within this fraction of the face radius a pixel is judged by its ring [ours]
+
+
+def predicted_ring(radius: Array, face_radius: float) -> NDArray[np.uint8]:
+    """The ring colour (1 gold … 5 white) a plane radius predicts: zones 1–2 gold, … 9–10
+    white; radii past the rim get white's."""
+    return np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
+
+
 def anomalies(
     classes: NDArray[np.uint8], radius: Array, band: Array, face_radius: float
 ) -> NDArray[np.uint8]:
@@ -103,8 +112,8 @@ def anomalies(
     both sides (a shaft across the boundary, filled by a closing) [ours]. An arrow's shaft,
     vanes and nock are anomalies; a shaft of a ring's own colour is invisible on that ring.
     """
-    predicted = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
-    on_face = radius < 0.985 * face_radius
+    predicted = predicted_ring(radius, face_radius)
+    on_face = radius < ON_FACE * face_radius
     found = ((classes != predicted) & on_face & np.logical_not(band)).astype(np.uint8)
     closed = np.asarray(cv2.morphologyEx(found, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8)), bool)
     return found | (closed & band & on_face).astype(np.uint8)
@@ -120,7 +129,7 @@ def off_face(
     shadow there would darken."""
     median = np.asarray(cv2.medianBlur(yuv, 15), np.uint8)
     diff = np.asarray(cv2.absdiff(yuv, median), np.uint8).max(axis=2)
-    around = (radius >= 0.985 * face_radius) & (radius <= 1.6 * face_radius) & ~band.astype(bool)
+    around = (radius >= ON_FACE * face_radius) & (radius <= 1.6 * face_radius) & ~band.astype(bool)
     if not around.any():
         return np.zeros(radius.shape, np.uint8), median
     noise = float(np.median(diff[around]))
@@ -198,7 +207,8 @@ def _clusters(seg: Array, half: float) -> list[Array]:
 @dataclass(frozen=True)
 class _Line:
     """A line of anomalies: origin, unit direction, its longest run (t₀, t₁ along it) and the
-    fraction of the run's anomalies that are shaded ring colours."""
+    fraction of the run's anomalies that are shaded ring colours, on the surface where it is
+    least (:func:`_shaded_share`)."""
 
     p0: Array
     u: Array
@@ -229,7 +239,7 @@ def _lines(
     pts = np.c_[x, v].astype(float)
     dark = shaded[v, x]
     radius = np.hypot(*to_plane(to_face, pts).T) if len(pts) else np.zeros(0)
-    surface = np.where(radius < 0.985, np.clip(np.ceil(radius / 0.2), 1, 5), 0).astype(int)
+    surface = np.where(radius < ON_FACE, predicted_ring(radius, 1.0), 0)  # 0: around the face
     lines = []
     for group in _clusters(seg, half):
         p0, u = group[0, :2], _unit(group[0])
@@ -241,7 +251,7 @@ def _lines(
     return sorted(lines, key=lambda line: -line.length)
 
 
-def _shaded_share(dark: NDArray[np.bool_], surface: NDArray[np.int_]) -> float:
+def _shaded_share(dark: NDArray[np.bool_], surface: NDArray[np.integer]) -> float:
     """The share of a line's anomalies that are shaded ring colours, on the surface (a ring's
     colour, or the boss and paper around the face) where it is least: a shadow takes light
     from every surface it crosses, while a shaft keeps its own colour, which passes for a
@@ -730,13 +740,13 @@ def caps_a_shaft(contour: Array, region: Region, scene: Scene, tip_px: float) ->
     corner = offset + np.array([xa, ya], float)
     plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()] + offset)
     radius = np.hypot(*plane.T).reshape(uu.shape)
-    ring = np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
+    ring = predicted_ring(radius, face_radius)
     zone = 0.1 * face_radius
     line = zone * np.clip(np.rint(radius / zone), 1, 10)
     band = np.abs(radius - line) < 2.5 * face_radius / face_px
     window = classes[ya:yb, xa:xb]
     shade = shaded_rings(region.yuv[ya:yb, xa:xb], region.ring_yuv[ring - 1])
-    keep = (window != ring) & (window != TIP) & (radius < 0.985 * face_radius) & ~band & ~shade
+    keep = (window != ring) & (window != TIP) & (radius < ON_FACE * face_radius) & ~band & ~shade
     mask = keep.astype(np.uint8)
     to_face = np.diag([1 / face_radius, 1 / face_radius, 1.0]) @ g_m
     shift = np.array([[1.0, 0, corner[0]], [0, 1.0, corner[1]], [0, 0, 1.0]])
