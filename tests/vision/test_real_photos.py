@@ -4,6 +4,8 @@ Small images (320×240) rendered with one nuisance at a time, so that each safeg
 alone: every test fails when its safeguard is removed (the comments say which).
 """
 
+import zlib
+
 import cv2
 import numpy as np
 import pytest
@@ -11,7 +13,7 @@ import pytest
 from archer.vision import ArrowNotFound, MultipleArrows, TargetNotFound, detect
 from archer.vision.detect import DetectorConfig
 from archer.vision.render import Camera, Conditions, Scene, render
-from archer.vision.scenes import make_set
+from archer.vision.scenes import SETS, make_sample, make_set
 
 SMALL = {"width": 320, "height": 240}
 SQUARE_ON = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=560.0, **SMALL)
@@ -19,6 +21,12 @@ SQUARE_ON = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px
 
 def _scene(**kw):
     return Scene(distance=10.0, face_diameter=0.6, **kw)
+
+
+def _typical(i):
+    """Photo i of the renderer's ``typical`` set, as the benchmark draws it."""
+    key = zlib.crc32(b"typical")
+    return make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, i)))
 
 
 def _error(found, hit):
@@ -245,12 +253,7 @@ def test_a_straw_boss_edge_in_pieces_gives_the_orientation():
     detector in pieces 0.2–0.6 face radii long, 0.5–2.6° off the plane's axes; the camera's
     roll is 1.7°. Joined, the edges give it (the hit within 5 mm, an answer); piece by piece
     no direction won and a level camera was assumed (confidence 0.06, 1 cm off)."""
-    import zlib
-
-    from archer.vision.scenes import SETS, make_sample
-
-    key = zlib.crc32(b"typical")
-    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, 61)))
+    shot = _typical(61)
     config = DetectorConfig(face_diameter=shot.face_diameter)
     found = detect(shot.image, config=config, previous=shot.previous)
     assert found.orientation == "boss or paper edges"
@@ -263,13 +266,9 @@ def test_a_straw_boss_seen_at_half_size_keeps_its_edges():
     (the roll within 0.1°, the hit an answer within 5 mm); sampled every second pixel, the
     grain aliased into specks that cut the edges into pieces scattering by 1–6°, no
     direction won and a level camera was assumed (confidence 0.00, 2 cm off)."""
-    import zlib
-
     from archer.vision.detect import _orientation, check_image, find_face
-    from archer.vision.scenes import SETS, make_sample
 
-    key = zlib.crc32(b"typical")
-    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, 93)))
+    shot = _typical(93)
     config = DetectorConfig(face_diameter=shot.face_diameter)
     image = check_image(shot.image)
     _, orientation = _orientation(image, find_face(image, None, config), config)
