@@ -86,6 +86,23 @@ def test_noise_level_reads_the_noise_and_not_the_curvature():
     assert noise_level(np.where(steps > 0.1, 1.0, 1e-12), steps) <= 1e-12
 
 
+def test_the_first_steps_show_noise_only_over_a_decade_or_in_flat_misses():
+    # misses that fall more slowly than the steps (e^2 ~ g^0.8) over a span of about 5 in 9
+    # steps: the pattern of a noise-free session whose short steps came on better maps
+    short_span = np.geomspace(0.5, 4.0, 9)
+    g_s, g_l = np.median(short_span[:3]), np.median(short_span[-3:])
+    assert 4 <= g_l / g_s < 10
+    assert noise_level(0.2 * short_span**0.8, short_span) == 0.0
+    # the same slope over a decade is noise, and so are flat misses over the short span
+    long_span = np.geomspace(0.05, 4.0, 9)
+    assert noise_level(0.2 * long_span**0.8, long_span) > 0.0
+    assert noise_level(np.full(9, 0.01), short_span) == pytest.approx(0.01)
+    assert noise_level(0.01 * (short_span / 4.0) ** 0.3, short_span) > 0.0  # halves at most
+    # after 12 steps the slope test holds over the short span too
+    many = np.geomspace(0.5, 4.0, 12)
+    assert noise_level(0.2 * many**0.8, many) > 0.0
+
+
 @settings(max_examples=30, deadline=None)
 @given(
     st.integers(1, 4),
@@ -278,12 +295,12 @@ def test_without_noise_the_fit_holds_the_secant_along_the_newest_trial():
 
 
 def test_a_noise_estimate_from_few_steps_does_not_switch_on_forgetting():
-    """Kowalik–Osborne is noise-free, but its rational residual saturates on long steps, so the
-    first few prediction misses can read as a plateau (σ̂ > 0). Forgetting waits for 12 steps
-    of evidence: before that no trial is forgotten."""
-    task = mgh("mgh_kowalik_osborne")
+    """Freudenstein–Roth is noise-free, but the first few prediction misses of some sessions
+    read as a plateau (σ̂ > 0). Forgetting waits for 12 steps of evidence: before that no
+    trial is forgotten."""
+    task = mgh("mgh_freudenstein_roth")
     early_noise = 0
-    for seed in range(10):
+    for seed in range(15):
         learner = RobustARCHER(task.theta0, target=np.zeros(task.feedback_dim), seed=seed)
         while len(learner._errors) < 12:
             theta = learner.ask()

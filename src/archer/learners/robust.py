@@ -90,12 +90,15 @@ _BLIND = 1 / 3  # σ_min / σ_max of the first map below which its plane counts 
 _STEP_MEMORY = 500  # the most recent step predictions the noise is read from [ours]: a state
 # that stays small in a session of thousands of trials, and a noise that may change over one
 _NOISE_FLOOR = 1e-8  # noise below this fraction of the largest miss is rounding [ours]
-_CHANGE_EVIDENCE = 12  # step predictions before a plateau that still falls a little may switch
-# on forgetting [ours]: four per third of noise_level's test; six steps are enough to weight a
-# fit by the noise, not to throw trials away (a curved noise-free problem's first misses can
-# look like a plateau)
+_EARLY_STEPS = 12  # the first step predictions, whose misses still fall a little as the maps
+# improve, so that they can look like a plateau of noise [ours]: four per third of
+# noise_level's test. Among them the noise is read only from flat misses or a decade of step
+# lengths (noise_level), and forgetting waits for them (six steps are enough to weight a fit
+# by the noise, not to throw trials away)
 _SECANT_GAP = 1e3  # the stationarity test's secant uses trials this many rounding lengths away
 # (10⁻¹⁰ relative: rounding then moves J by about 10⁻⁶, well below the test's 10⁻⁴) [ours]
+_DECADE = 10.0  # the span of step lengths over which the first steps' slowly falling misses
+# read as noise (noise_level) [ours]
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 _WEAK = 50.0  # a column of J this many times below the largest marks a component the scale
@@ -349,6 +352,13 @@ def noise_level(errors: Array, steps: Array) -> float:
     third's g_S) to the shortest third, the median squared miss falls by less than the steps
     do, e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then σ̂² is
     e²_S.
+    Among a session's first 12 step predictions this slope test counts only over steps that
+    span a decade, g_L ≥ 10 g_S; over a shorter span only misses that fall by at most half,
+    e²_S ≥ e²_L / 2, do. The first steps are taken on the warm-up's coarse map and the later,
+    shorter ones on better maps, so an error of J that shrinks as the maps improve holds the
+    short steps' misses up as noise would (with the slope test alone from six steps, noise-free
+    tasks of the general benchmark read "noise" in up to a third of their sessions, and lost
+    trials to it).
     One error per step, out of sample, over the many lengths a session steps at; with fewer
     than six steps, or steps that span too little, there is no evidence of noise yet.
     """
@@ -356,8 +366,13 @@ def noise_level(errors: Array, steps: Array) -> float:
     if thirds is None:
         return 0.0
     (g_short, g_long), (e_short, e_long) = thirds
-    plateau = g_long >= 4.0 * g_short and e_short > e_long * (g_short / g_long)
-    return e_short if plateau else 0.0
+    span = g_long / g_short
+    if span < 4.0:
+        return 0.0
+    early = errors.size < _EARLY_STEPS and span < _DECADE
+    falls_slowly = e_short > e_long / span and not early
+    flat = e_short >= 0.5 * e_long
+    return e_short if falls_slowly or flat else 0.0
 
 
 def miss_by_step(
@@ -728,7 +743,7 @@ class RobustARCHER(Learner):
         shrink at all with the step (:meth:`_misses_flat`) (item 9)."""
         if self.sigma2 == 0 or not self._distances:
             return False
-        if len(self._errors) < _CHANGE_EVIDENCE and not self._misses_flat():
+        if len(self._errors) < _EARLY_STEPS and not self._misses_flat():
             return False
         return bool(self.sigma2 > (_NOISE_FLOOR * float(np.max(self._distances.array))) ** 2)
 
