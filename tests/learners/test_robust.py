@@ -528,6 +528,19 @@ def test_the_start_is_tried_when_the_first_step_shows_the_warmup_said_nothing_of
     assert not any(np.array_equal(t, [-1.2, 1.0]) for t in plain.history.thetas)
 
 
+def test_a_curvature_that_explains_less_than_twice_the_best_miss_does_not_call_for_the_start():
+    """Jennrich–Sampson's exponential residuals: the first step's curvature explains a miss
+    about as large as the best vertex's (ĉ / ‖F‖ up to about 1.9), with θ₀ no better than that
+    vertex; θ₀ is tried in at most 2 of 10 sessions (in 7 with a factor 1 instead of 2)."""
+    task = mgh("mgh_jennrich_sampson")
+    tried = 0
+    for seed in range(10):
+        learner = RobustARCHER(task.theta0, target=np.zeros(task.feedback_dim), seed=seed)
+        drive(learner, lambda th: task.evaluate(th).feedback, 8)
+        tried += learner.counters.get("start_probes", 0)
+    assert tried <= 2
+
+
 def test_with_fewer_outputs_than_inputs_the_start_is_not_tried_again():
     """Archery (2 outputs, 3 parameters): in sessions 8, 53 and 56 the first step meets a
     curvature that would call for θ₀ by the rule above, but without the region's stretch

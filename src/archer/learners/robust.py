@@ -12,9 +12,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    2-D archery feedback). If that first map is nearly blind (σ_min / σ_max of J below 1/3),
    one probe along the least-explored direction comes before the first step. θ₀ itself is
    not tried, unless the first step shows the warm-up said nothing of it: the curvature that
-   step met, ‖miss‖ / ‖δ‖², would alone at the warm-up's radius account for a miss as large as
-   the best trial's (a scale far too long for some component of θ puts every vertex far
-   worse than the start); then θ₀ is the next trial (``start_probes``; m ≥ d only).
+   step met, ‖miss‖ / ‖δ‖², would alone at the warm-up's radius account for a miss twice as
+   large as the best trial's (a scale far too long for some component of θ puts every vertex
+   far worse than the start); then θ₀ is the next trial (``start_probes``; m ≥ d only).
 2. **Fit** (:func:`fit_affine`): r ≈ a + J (x − x_c) by weighted least squares over the
    2(d + 1) trials nearest the centre x_c (5(d + 1) once noise is seen), weights
    w_i = 1 / (σ̂² + ĉ² g_i⁴) (:func:`fit_weights`) at distance g_i: without noise the nearest
@@ -878,21 +878,25 @@ class RobustARCHER(Learner):
     def _start_unseen(self, miss: Array, pending: dict[str, Any]) -> bool:
         """1. Whether θ₀ itself is worth a trial after the first step: the curvature that step
         revealed, ĉ = ‖miss‖ / ‖δ‖², at the warm-up's radius 1 would alone account for a miss
-        as large as the centre's, ĉ ≥ ‖F‖. Then the warm-up's trials, all one scale from θ₀,
+        twice as large as the centre's, ĉ ≥ 2 ‖F‖. Then the warm-up's trials, all one scale from θ₀,
         say nothing of θ₀ (a scale far too long for some component puts every one of them far
         worse than the start) and θ₀ is probed, unless it was told already. Only with m ≥ d,
         as the stretch of the region (:func:`step_scaling`): without it θ₀ alone does not
         rescue a badly scaled θ (measured: every session of ``map4x4_scaled`` stalls at
         f/f₀ ≈ 0.1), and with fewer outputs than inputs the first step's miss is as often
         the noise or the curvature of an ordinary task (the archery scenarios: 5–20 % of the
-        sessions, a trial lost in each) [ours]."""
+        sessions, a trial lost in each) [ours]. The factor 2 is a margin for a curvature read
+        from one step: the exponential residuals of Jennrich–Sampson give ĉ / ‖F‖ up to 1.9
+        with θ₀ no better than the best vertex (θ₀ was tried in 26 of 40 sessions, a trial
+        lost in each), a badly scaled θ gives 2.5 to 10⁶ in three sessions of four (median
+        12; the general benchmark's ``map4x4_scaled``)."""
         length, before = float(pending["step"]), float(pending["before"])
         assert self.target is not None
         few = self.target.size < self.theta0.size
         if few or self.n_prior > 0 or not length > 0 or self._told(self.theta0):
             return False
         with np.errstate(over="ignore"):  # an overflowing curvature is simply large
-            return bool(float(np.linalg.norm(miss)) / length**2 >= np.sqrt(before))
+            return bool(float(np.linalg.norm(miss)) / length**2 >= 2.0 * np.sqrt(before))
 
     def _told(self, theta: Array) -> bool:
         """Whether ``theta`` is one of the told trials (exactly)."""
