@@ -328,6 +328,32 @@ def test_a_shaft_ending_along_a_ring_line_is_in_doubt():
     assert not _along_a_ring_line(off_line, off_line + np.array([0.0, 60.0]), scene)
 
 
+def test_a_band_past_the_end_is_in_doubt_only_if_it_does_not_look_like_the_band():
+    """A shaft along the 0.9 R line, ending on it: the band past the end, printed line and
+    ring colour as all around the circle, hides nothing; the same band with the shaft's colour
+    running on along it (where the anomalies leave the band out) may hide the rest."""
+    from archer.vision.shaft import _band_may_hide
+
+    rng = np.random.default_rng(5)
+    v, u = np.mgrid[0:400, 0:400]
+    radius = np.hypot(u - 200.0, v - 200.0)
+    ring = np.clip(np.ceil(radius / 40.0), 1, 5).astype(int)
+    palette = np.array(
+        [[200, 60, 170], [90, 170, 70], [120, 90, 200], [40, 128, 128], [235, 128, 128]]
+    )
+    yuv = palette[ring - 1].astype(float)
+    line = np.abs(radius - 20.0 * np.clip(np.rint(radius / 20.0), 1, 10)) < 1.0
+    yuv[line] = [30, 128, 128]
+    yuv[200:261, 379:382] = [150, 110, 150]  # the shaft, from y = 260 up to its end at y = 200
+    scene = Cues(G_M, 0.3, FACE_PX, (400, 400), np.zeros((0, 2)))
+    end, other = np.array([380.0, 200.0]), np.array([380.0, 260.0])
+    clean = np.clip(yuv + rng.normal(0, 2, yuv.shape), 0, 255).astype(np.uint8)
+    assert not _band_may_hide(end, other, clean, np.zeros(2), scene)
+    yuv[170:200, 379:382] = [150, 110, 150]  # the shaft runs on, within the band
+    hidden = np.clip(yuv + rng.normal(0, 2, yuv.shape), 0, 255).astype(np.uint8)
+    assert _band_may_hide(end, other, hidden, np.zeros(2), scene)
+
+
 def test_two_shafts_are_refused_saying_whether_a_previous_photo_was_given():
     """Two plain shafts: refused; the message says what the previous photo could not do (the
     anomalies are the changed pixels only when one is given)."""

@@ -34,6 +34,7 @@ MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ou
 LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
 VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
 TANGENT_DEG = 30.0  # a shaft meeting the rings at less than this runs along them [ours]
+BAND_MARGIN = 8.0  # YUV levels beyond the band's own colours that a pixel in it must differ [ours]
 REFITS = 3  # fits of the shaft's axis, each within half a strip of the last [ours]
 SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
 # Focal lengths tried when the face is seen too square-on to measure f, in image widths: a
@@ -593,7 +594,8 @@ def find_shaft_entry(
     cut = _shaded_tail(anomaly, shaded, found, entry)
     doubt = f"the shaft's last {cut:.0f} pixels may be its shadow, in line with it" if cut else ""
     pixel = found.ends[entry] + offset
-    if _along_a_ring_line(pixel, shaft.ends[1 - entry], scene):
+    other = shaft.ends[1 - entry]
+    if _along_a_ring_line(pixel, other, scene) and _band_may_hide(pixel, other, yuv, offset, scene):
         doubt = "the shaft ends along a ring's line, whose band may hide the rest of it"
     width, colour = _middle(anomaly, shaded, yuv, found)
     return Entry(
@@ -642,9 +644,97 @@ def _along_a_ring_line(end: Array, other: Array, scene: Scene) -> bool:
     u = (end - other) / max(float(np.linalg.norm(end - other)), 1e-9)
     radius = np.hypot(*to_plane(scene.g_m, np.array([end, end + u])).T) / scene.face_radius
     per_px = 1.0 / scene.face_px  # face radii per pixel, roughly
-    zone = 0.1 * np.clip(np.rint(radius[0] / 0.1), 1, 10)
+    zone = _nearest_zone(float(radius[0]))
     near = abs(radius[0] - zone) <= 3.5 * per_px
     return bool(near and abs(radius[1] - radius[0]) < np.sin(np.radians(TANGENT_DEG)) * per_px)
+
+
+def _nearest_zone(radius: float) -> float:
+    """The zone line nearest a radius, both in face radii (0.1 … 1.0)."""
+    return 0.1 * float(np.clip(np.rint(radius / 0.1), 1, 10))
+
+
+def _band_may_hide(
+    end: Array, other: Array, yuv: NDArray[np.uint8], offset: Array, scene: Scene
+) -> bool:
+    """Whether the zone line's band past a shaft's ``end`` (photo pixels, ``other`` its far
+    end) shows something other than the line: the band is left out of the anomalies, so a
+    shaft running on along it would be seen only here [ours].
+
+    The band's pixels (3.5 pixels of the line: the 2.5 the anomalies leave out and a blurred
+    edge) ahead of the end, within :data:`TANGENT_DEG` of the shaft's direction (a short
+    piece of shaft, the vanes, gives its direction only roughly) and 30 % of the face's
+    radius, are compared with the band itself at the same radius elsewhere on the face
+    (:func:`_band_around`; within half a pixel, as a radius bin may straddle the line's
+    edge): the 2nd to 98th percentile of each YUV channel, widened by :data:`BAND_MARGIN`.
+    Three pixels outside it in a channel may be the shaft; a band ahead of the end that looks
+    like the band elsewhere hides nothing.
+    """
+    u = _unit(np.array([other, end]).ravel())
+    r = scene.face_radius
+    per_px = r / scene.face_px  # metres per pixel, roughly (as the anomalies' bands)
+    reach = max(0.3 * scene.face_px, 2.0)
+    height, width = yuv.shape[:2]
+    x0, y0 = np.floor(end - offset - reach).astype(int)
+    x1, y1 = np.ceil(end - offset + reach).astype(int)
+    ys, xs = np.mgrid[max(y0, 0) : min(y1, height), max(x0, 0) : min(x1, width)]
+    pts = np.c_[xs.ravel(), ys.ravel()].astype(float) + offset
+    rel = pts - end
+    t = rel @ u
+    gap = np.hypot(*rel.T)
+    ahead = (gap >= 2.0) & (gap <= reach) & (t >= np.cos(np.radians(TANGENT_DEG)) * gap)
+    rho = np.hypot(*to_plane(scene.g_m, pts[ahead]).T)
+    zone = r * _nearest_zone(float(np.hypot(*to_plane(scene.g_m, end[None])[0])) / r)
+    band = np.abs(rho - zone) < 3.5 * per_px
+    if not band.any():
+        return False
+    pixels = pts[ahead][band]
+    colours = yuv[(pixels[:, 1] - offset[1]).astype(int), (pixels[:, 0] - offset[0]).astype(int)]
+    bins = np.rint((rho[band] - zone) / (0.5 * per_px))
+    ref_px = _band_around(end, zone, per_px, reach, scene, offset, (width, height))
+    if ref_px.shape[0] < 10:
+        return True  # nothing to compare with: in doubt
+    ref_rho = np.hypot(*to_plane(scene.g_m, ref_px + offset).T)
+    ref_bins = np.rint((ref_rho - zone) / (0.5 * per_px))
+    ref_all = yuv[ref_px[:, 1], ref_px[:, 0]].astype(float)
+    off = 0
+    for k in np.unique(bins):
+        ref = ref_all[np.abs(ref_bins - k) <= 1]  # (a bin may straddle the line's edge)
+        if ref.shape[0] < 10:
+            return True
+        low, high = np.quantile(ref, [0.02, 0.98], axis=0)
+        here = colours[bins == k].astype(float)
+        outside = (here < low - BAND_MARGIN) | (here > high + BAND_MARGIN)
+        off += int(np.sum(np.any(outside, axis=1)))
+        if off >= 3:
+            return True
+    return False
+
+
+def _band_around(
+    end: Array,
+    zone: float,
+    per_px: float,
+    reach: float,
+    scene: Scene,
+    offset: Array,
+    size: tuple[int, int],
+) -> NDArray[np.intp]:
+    """Pixels (x, y, of the region whose corner is ``offset``) of the band of the zone line at
+    radius ``zone`` (3.5 pixels either side), all around the face but farther than ``reach``
+    from ``end``: 180 directions × the band's width in quarter pixels, each pixel once."""
+    inverse = np.linalg.inv(scene.g_m)
+    angles = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
+    radii = zone + per_px * np.arange(-3.5, 3.75, 0.25)
+    plane = (radii[:, None, None] * np.c_[np.cos(angles), np.sin(angles)][None]).reshape(-1, 2)
+    image = np.c_[plane, np.ones(len(plane))] @ inverse.T
+    pts = image[:, :2] / image[:, 2:]
+    pts = pts[np.hypot(*(pts - end).T) > reach]
+    px = np.unique(np.rint(pts - offset).astype(np.intp), axis=0)
+    width, height = size
+    keep = (px[:, 0] >= 0) & (px[:, 0] < width) & (px[:, 1] >= 0) & (px[:, 1] < height)
+    out: NDArray[np.intp] = px[keep]
+    return out
 
 
 def _entry_end(cues: dict[str, int]) -> int:
