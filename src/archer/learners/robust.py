@@ -35,7 +35,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    falling to rounding.
 5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step
    (the most recent 500 steps), over the many step lengths of a session: noise is the part
-   that does not shrink with the step. No flag: where the misses shrink, σ̂² = 0.
+   that does not shrink with the step (in the first 12 steps, whose maps are still coarse,
+   only misses that stay flat or fall slowly across a decade of step lengths count). No
+   flag: where the misses shrink, σ̂² = 0.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`). After a failed step the probe goes
