@@ -395,3 +395,23 @@ def test_a_shaft_mostly_over_the_paper_is_not_taken_for_a_shadow(i):
     paper (63 % and 62 % of their lines' anomalies) while on the face they do not. Refused as
     "no shaft" while a line of mostly shaded pixels counted as a shadow."""
     _assert_answered(_real_arrow(i))
+
+
+@pytest.mark.parametrize("i", [49, 132])
+def test_a_shaft_ending_on_a_zone_line_whose_band_looks_clean_is_answered(i):
+    """Photos 49 and 132: shafts ending along a zone line, two or more cues agreeing; the band
+    ahead of the end shows only the band's own colours. Capped below 0.5 while every shaft
+    ending along a line counted as possibly hidden by its band."""
+    _assert_answered(_real_arrow(i))
+
+
+def test_a_shaft_running_inside_a_zone_lines_band_stays_in_doubt():
+    """Photo 286: only the vanes' short piece is found, the brown shaft running on inside the
+    outer line's band at 15° to it (the anomalies leave the band out). The band ahead of the
+    found end shows the shaft, so the answer, the wrong end 10 cm off, stays below 0.5; a band
+    check along the piece's own line missed it (0.78)."""
+    shot = _real_arrow(286)
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    found = detect(shot.image, config=config, previous=shot.previous)
+    assert not found.reliable
+    assert any("band may hide" in note for note in found.notes)
