@@ -97,7 +97,9 @@ def test_the_first_steps_show_noise_only_over_a_decade_or_in_flat_misses():
     long_span = np.geomspace(0.05, 4.0, 9)
     assert noise_level(0.2 * long_span**0.8, long_span) > 0.0
     assert noise_level(np.full(9, 0.01), short_span) == pytest.approx(0.01)
-    assert noise_level(0.01 * (short_span / 4.0) ** 0.3, short_span) > 0.0  # halves at most
+    rising = 0.01 * (4.0 / short_span) ** 0.1  # short steps that miss a little more: noise
+    assert noise_level(rising, short_span) > 0.0
+    assert noise_level(0.01 * (short_span / 4.0) ** 0.3, short_span) == 0.0  # falls a little
     # after 12 steps the slope test holds over the short span too
     many = np.geomspace(0.5, 4.0, 12)
     assert noise_level(0.2 * many**0.8, many) > 0.0
@@ -295,12 +297,12 @@ def test_without_noise_the_fit_holds_the_secant_along_the_newest_trial():
 
 
 def test_a_noise_estimate_from_few_steps_does_not_switch_on_forgetting():
-    """Freudenstein–Roth is noise-free, but the first few prediction misses of some sessions
-    read as a plateau (σ̂ > 0). Forgetting waits for 12 steps of evidence: before that no
-    trial is forgotten."""
-    task = mgh("mgh_freudenstein_roth")
+    """Wood is noise-free, but in session 8 the first prediction misses fall more slowly than
+    the steps across a decade of step lengths (σ̂ > 0, not flat). Forgetting waits for 12
+    steps of such evidence: before that no trial is forgotten."""
+    task = mgh("mgh_wood")
     early_noise = 0
-    for seed in range(15):
+    for seed in (8,):
         learner = RobustARCHER(task.theta0, target=np.zeros(task.feedback_dim), seed=seed)
         while len(learner._errors) < 12:
             theta = learner.ask()
@@ -308,6 +310,20 @@ def test_a_noise_estimate_from_few_steps_does_not_switch_on_forgetting():
             early_noise += learner.sigma2 > 0
             assert learner.forgotten == 0 and "changes_detected" not in learner.counters
     assert early_noise > 0  # the estimate did misfire: the rule was needed
+
+
+def test_noise_read_from_a_slope_waits_for_12_steps_before_it_may_forget():
+    """Misses that fall more slowly than the steps across a decade (noise by noise_level, but
+    not flat): before 12 step predictions they weight the fit but do not switch on the change
+    detector; from 12 on they do."""
+    learner = RobustARCHER([-1.2, 1.0], seed=0)
+    drive(learner, rosenbrock, 10)
+    for count in (9, 12):
+        steps = np.geomspace(0.05, 4.0, count)
+        learner._errors = [(0.2 * g**0.8, g) for g in steps]
+        learner.sigma2 = noise_level(*np.array(learner._errors).T)
+        assert learner.sigma2 > 0 and not learner._misses_flat()
+        assert learner._noisy() == (count >= 12)
 
 
 def test_misses_that_do_not_shrink_at_all_switch_on_forgetting_before_12_steps():

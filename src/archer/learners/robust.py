@@ -36,7 +36,7 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 5. **Noise** (:func:`noise_level`): the misses of the model's own predictions, one per step
    (the most recent 500 steps), over the many step lengths of a session: noise is the part
    that does not shrink with the step (in the first 12 steps, whose maps are still coarse,
-   only misses that stay flat or fall slowly across a decade of step lengths count). No
+   only misses that do not fall at all or fall slowly across a decade of step lengths count). No
    flag: where the misses shrink, σ̂² = 0.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
@@ -355,12 +355,13 @@ def noise_level(errors: Array, steps: Array) -> float:
     do, e²_S / e²_L > g_S / g_L (noise-free it falls at least as (g_S / g_L)²). Then σ̂² is
     e²_S.
     Among a session's first 12 step predictions this slope test counts only over steps that
-    span a decade, g_L ≥ 10 g_S; over a shorter span only misses that fall by at most half,
-    e²_S ≥ e²_L / 2, do. The first steps are taken on the warm-up's coarse map and the later,
-    shorter ones on better maps, so an error of J that shrinks as the maps improve holds the
-    short steps' misses up as noise would (with the slope test alone from six steps, noise-free
-    tasks of the general benchmark read "noise" in up to a third of their sessions, and lost
-    trials to it).
+    span a decade, g_L ≥ 10 g_S; over a shorter span only misses that do not fall at all,
+    e²_S ≥ e²_L (flat, as :meth:`RobustARCHER._misses_flat` also judges them), do. The first
+    steps are taken on the warm-up's coarse map and the later, shorter ones on better maps, so
+    an error of J that shrinks as the maps improve holds the short steps' misses up as noise
+    would (with the slope test alone from six steps, noise-free tasks of the general benchmark
+    read "noise" in up to a third of their sessions, and lost trials to it; with misses that
+    fall by at most half counted as flat, Freudenstein–Roth still lost a trial on average).
     One error per step, out of sample, over the many lengths a session steps at; with fewer
     than six steps, or steps that span too little, there is no evidence of noise yet.
     """
@@ -373,7 +374,7 @@ def noise_level(errors: Array, steps: Array) -> float:
         return 0.0
     early = errors.size < _EARLY_STEPS and span < _DECADE
     falls_slowly = e_short > e_long / span and not early
-    flat = e_short >= 0.5 * e_long
+    flat = e_short >= e_long
     return e_short if falls_slowly or flat else 0.0
 
 
