@@ -56,6 +56,7 @@ from archer.vision.face import (
 from archer.vision.orientation import Orientation, blank_face, from_edges, from_marker
 from archer.vision.render import TIP
 from archer.vision.shaft import (
+    BAND_PX,
     ON_FACE,
     SMALL_TIP_PX,
     Entry,
@@ -69,6 +70,7 @@ from archer.vision.shaft import (
     predicted_ring,
     shaded_rings,
     tip_coloured,
+    zone_line,
 )
 
 WORK_SIZE = 700  # the orientation works on images at most this wide [ours]
@@ -587,8 +589,7 @@ def _shaft_maps(
     radius = np.hypot(*plane.T).reshape(y1 - y0, x1 - x0)
     r = config.face_radius
     pixel = _metres_per_pixel(g_m, to_pixel(np.linalg.solve(g_m, np.array([0.0, 0.0, 1.0]))))
-    line = 0.1 * r * np.clip(np.rint(radius / (0.1 * r)), 1, 10)  # zone lines and edges
-    band = np.abs(radius - line) < 2.5 * pixel
+    band = np.abs(radius - zone_line(radius, r)) < BAND_PX * pixel  # zone lines and edges
     around, background = off_face(face.yuv, radius, band, r)
     anomaly = anomalies(face.classes, radius, band, r) | around
     if new is not None:

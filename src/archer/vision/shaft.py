@@ -34,6 +34,8 @@ MAX_LEAN_DEG = 30.0  # a shaft leans at most this far from the face's normal [ou
 LEAN_MARGIN_DEG = 10.0  # the other end must need this much more lean to be ruled out [ours]
 VANE_RATIO = 1.6  # the nock end's width over the entry end's, with the vanes [ours]
 TANGENT_DEG = 30.0  # a shaft meeting the rings at less than this runs along them [ours]
+BAND_PX = 2.5  # pixels either side of a zone line left out of the anomalies (its band) [ours]
+BAND_REACH_PX = BAND_PX + 1.0  # the band and a blurred edge: where a shaft may hide in it
 BAND_MARGIN = 8.0  # YUV levels beyond the band's own colours that a pixel in it must differ [ours]
 REFITS = 3  # fits of the shaft's axis, each within half a strip of the last [ours]
 SHADOW_SHARE = 0.6  # a line of mostly shaded ring colours is a shadow, not a shaft [ours]
@@ -101,6 +103,13 @@ def predicted_ring(radius: Array, face_radius: float) -> NDArray[np.uint8]:
     """The ring colour (1 gold … 5 white) a plane radius predicts: zones 1–2 gold, … 9–10
     white; radii past the rim get white's."""
     return np.clip(np.ceil(radius / (0.2 * face_radius)), 1, 5).astype(np.uint8)
+
+
+def zone_line(radius: Array, face_radius: float) -> Array:
+    """The radius of the zone line nearest each radius (0.1 … 1.0 of ``face_radius``)."""
+    zone = 0.1 * face_radius
+    out: Array = zone * np.clip(np.rint(radius / zone), 1, 10)
+    return out
 
 
 def anomalies(
@@ -644,14 +653,9 @@ def _along_a_ring_line(end: Array, other: Array, scene: Scene) -> bool:
     u = (end - other) / max(float(np.linalg.norm(end - other)), 1e-9)
     radius = np.hypot(*to_plane(scene.g_m, np.array([end, end + u])).T) / scene.face_radius
     per_px = 1.0 / scene.face_px  # face radii per pixel, roughly
-    zone = _nearest_zone(float(radius[0]))
-    near = abs(radius[0] - zone) <= 3.5 * per_px
+    zone = float(zone_line(radius[0], 1.0))
+    near = abs(radius[0] - zone) <= BAND_REACH_PX * per_px
     return bool(near and abs(radius[1] - radius[0]) < np.sin(np.radians(TANGENT_DEG)) * per_px)
-
-
-def _nearest_zone(radius: float) -> float:
-    """The zone line nearest a radius, both in face radii (0.1 … 1.0)."""
-    return 0.1 * float(np.clip(np.rint(radius / 0.1), 1, 10))
 
 
 def _band_may_hide(
@@ -684,16 +688,14 @@ def _band_may_hide(
     gap = np.hypot(*rel.T)
     ahead = (gap >= 2.0) & (gap <= reach) & (t >= np.cos(np.radians(TANGENT_DEG)) * gap)
     rho = np.hypot(*to_plane(scene.g_m, pts[ahead]).T)
-    zone = r * _nearest_zone(float(np.hypot(*to_plane(scene.g_m, end[None])[0])) / r)
-    band = np.abs(rho - zone) < 3.5 * per_px
+    zone = float(zone_line(np.hypot(*to_plane(scene.g_m, end[None])[0]), r))
+    band = np.abs(rho - zone) < BAND_REACH_PX * per_px
     if not band.any():
         return False
     pixels = pts[ahead][band]
     colours = yuv[(pixels[:, 1] - offset[1]).astype(int), (pixels[:, 0] - offset[0]).astype(int)]
     bins = np.rint((rho[band] - zone) / (0.5 * per_px))
     ref_px = _band_around(end, zone, per_px, reach, scene, offset, (width, height))
-    if ref_px.shape[0] < 10:
-        return True  # nothing to compare with: in doubt
     ref_rho = np.hypot(*to_plane(scene.g_m, ref_px + offset).T)
     ref_bins = np.rint((ref_rho - zone) / (0.5 * per_px))
     ref_all = yuv[ref_px[:, 1], ref_px[:, 0]].astype(float)
@@ -701,7 +703,7 @@ def _band_may_hide(
     for k in np.unique(bins):
         ref = ref_all[np.abs(ref_bins - k) <= 1]  # (a bin may straddle the line's edge)
         if ref.shape[0] < 10:
-            return True
+            return True  # nothing to compare with: in doubt
         low, high = np.quantile(ref, [0.02, 0.98], axis=0)
         here = colours[bins == k].astype(float)
         outside = (here < low - BAND_MARGIN) | (here > high + BAND_MARGIN)
@@ -725,7 +727,7 @@ def _band_around(
     from ``end``: 180 directions × the band's width in quarter pixels, each pixel once."""
     inverse = np.linalg.inv(scene.g_m)
     angles = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
-    radii = zone + per_px * np.arange(-3.5, 3.75, 0.25)
+    radii = zone + per_px * np.arange(-BAND_REACH_PX, BAND_REACH_PX + 0.25, 0.25)
     plane = (radii[:, None, None] * np.c_[np.cos(angles), np.sin(angles)][None]).reshape(-1, 2)
     image = np.c_[plane, np.ones(len(plane))] @ inverse.T
     pts = image[:, :2] / image[:, 2:]
@@ -831,9 +833,7 @@ def caps_a_shaft(contour: Array, region: Region, scene: Scene, tip_px: float) ->
     plane = to_plane(g_m, np.c_[uu.ravel(), vv.ravel()] + offset)
     radius = np.hypot(*plane.T).reshape(uu.shape)
     ring = predicted_ring(radius, face_radius)
-    zone = 0.1 * face_radius
-    line = zone * np.clip(np.rint(radius / zone), 1, 10)
-    band = np.abs(radius - line) < 2.5 * face_radius / face_px
+    band = np.abs(radius - zone_line(radius, face_radius)) < BAND_PX * face_radius / face_px
     window = classes[ya:yb, xa:xb]
     shade = shaded_rings(region.yuv[ya:yb, xa:xb], region.ring_yuv[ring - 1])
     keep = (window != ring) & (window != TIP) & (radius < ON_FACE * face_radius) & ~band & ~shade
