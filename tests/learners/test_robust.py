@@ -296,22 +296,6 @@ def test_without_noise_the_fit_holds_the_secant_along_the_newest_trial():
     assert seen >= 5
 
 
-def test_a_noise_estimate_from_few_steps_does_not_switch_on_forgetting():
-    """Wood is noise-free, but in session 8 the first prediction misses fall more slowly than
-    the steps across a decade of step lengths (σ̂ > 0, not flat). Forgetting waits for 12
-    steps of such evidence: before that no trial is forgotten."""
-    task = mgh("mgh_wood")
-    early_noise = 0
-    for seed in (8,):
-        learner = RobustARCHER(task.theta0, target=np.zeros(task.feedback_dim), seed=seed)
-        while len(learner._errors) < 12:
-            theta = learner.ask()
-            learner.tell(theta, task.evaluate(theta).feedback)
-            early_noise += learner.sigma2 > 0
-            assert learner.forgotten == 0 and "changes_detected" not in learner.counters
-    assert early_noise > 0  # the estimate did misfire: the rule was needed
-
-
 def test_noise_read_from_a_slope_waits_for_12_steps_before_it_may_forget():
     """Misses that fall more slowly than the steps across a decade (noise by noise_level, but
     not flat): before 12 step predictions they weight the fit but do not switch on the change
