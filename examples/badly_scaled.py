@@ -1,11 +1,12 @@
 """θ in mixed units: tell robust ARCHER one step per component.
 
 The general study's ``map4x4_scaled`` is a smooth map R⁴ → R⁴ whose θ is scaled by
-D = (10³, 1, 10⁻³, 10): a step of 1 in θ₁ does what a step of 10⁻⁶ does in θ₃. With one step
-for every component (the default scale 0.1·max(‖θ₀‖∞, 1)), the learner probes θ₃ a million
-times too far; it recovers (it tries θ₀ itself and stretches its trust region along the
-components the feedback barely sees), but slowly, and often not within the budget. Told
-``scale=D * s`` it works as on the unscaled map.
+D = (10³, 1, 10⁻³, 10): a step of 1 in θ₁ does what a step of 10⁻⁶ does in θ₃. The default
+scale reads what it can from θ₀'s sizes (``archer.learners.robust.default_scales``: a component
+more than 20 times below the largest gets a scale that shrinks with it), which brings it
+within reach in every session, but θ₀'s sizes are not the true scales, so the learner still
+spends trials finding them (it tries θ₀ itself and stretches its trust region along the
+components the feedback barely sees). Told ``scale=D * s`` it works as on the unscaled map.
 
 Run it: ``python examples/badly_scaled.py`` (``--sessions N``). Prints, for the default scale and
 the per-component one, the first trial of each session within the task's radius (200 trials;

@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 
 from archer.learners import ARCHER, RobustARCHER
 from archer.learners.robust import (
+    default_scale,
+    default_scales,
     fit_affine,
     fit_weights,
     least_explored,
@@ -459,9 +461,31 @@ def test_bad_scales_are_named(scale, match):
         RobustARCHER([4.0, 0.3, 2.2], scale=scale)
 
 
-def test_default_scale_is_dfols_s():
+def test_default_scale_is_dfols_s_within_a_decade_of_theta0s_largest():
     assert np.allclose(RobustARCHER([4.0, -0.3, 2.2]).scale, 0.4)
     assert np.allclose(RobustARCHER([0.01, 0.0]).scale, 0.1)
+    assert np.allclose(RobustARCHER([0.0, 0.0]).scale, 0.1)
+
+
+def test_a_component_far_below_theta0s_largest_gets_a_scale_of_its_own():
+    """s_i = 0.1·max(‖θ₀‖∞, 1)·min(1, 20 |θ₀ᵢ| / ‖θ₀‖∞); zero (or rounding) says nothing."""
+    scale = RobustARCHER([0.5, 1.5, -1.0, 0.01, 0.02, 0.0, 1e-12]).scale
+    assert np.allclose(scale, [0.15, 0.15, 0.15, 0.02, 0.04, 0.15, 0.15])
+    assert np.allclose(default_scales(np.array([-2e3, 1.0, 1e-3])), [200.0, 2.0, 2e-3])
+    # continuous at the factor 20: a twentieth of the largest has the largest's scale
+    assert np.allclose(default_scales(np.array([4.0, 0.2, 0.19])), [0.4, 0.4, 0.38])
+
+
+def test_the_default_scale_finds_a_rate_beside_amplitudes():
+    """Osborne 1 (MGH81): decay rates 0.01, 0.02 beside amplitudes near 1. One scale for all
+    (0.15) puts every warm-up vertex with a negative rate at exp(320 × 0.1) ≈ 10¹⁴ times the
+    start's miss; with the rates' own scale the first hit comes within 40 trials (DFO-LS's
+    mean, 10 sessions) in every one of five."""
+    task = mgh("mgh_osborne1")
+    for seed in range(5):
+        learner = RobustARCHER(task.theta0, np.zeros(task.feedback_dim), seed=seed)
+        result = run_session(task, learner, trials=40)
+        assert result.first_hit(task.success_radius) is not None
 
 
 def test_solves_the_paper_task_in_a_small_seeded_batch():
@@ -512,11 +536,12 @@ def test_the_region_reaches_farther_along_a_component_the_feedback_barely_sees()
 
 
 def test_the_start_is_tried_when_the_first_step_shows_the_warmup_said_nothing_of_it():
-    """map4x4_scaled: one scale for components whose natural lengths differ by 10⁶ puts every
-    warm-up vertex some 10¹⁵ times worse than θ₀; the first step meets a curvature that alone
-    explains the best vertex's miss, so θ₀ is the next trial. On Rosenbrock it never is."""
+    """map4x4_scaled with one scale for every component (DFO-LS's, as a user may give):
+    components whose natural lengths differ by 10⁶ put every warm-up vertex some 10¹⁵ times
+    worse than θ₀; the first step meets a curvature that alone explains the best vertex's
+    miss, so θ₀ is the next trial. On Rosenbrock it never is."""
     task = smooth_map(4, 4, scales=(1e3, 1.0, 1e-3, 10.0))
-    learner = RobustARCHER(task.theta0, seed=0)
+    learner = RobustARCHER(task.theta0, seed=0, scale=default_scale(task.theta0))
     drive(learner, lambda th: task.evaluate(th).feedback, 6)  # 5 vertices and the first step
     clone = RobustARCHER.from_state(learner.state_dict())
     assert np.array_equal(learner.ask(), task.theta0)
@@ -554,12 +579,13 @@ def test_with_fewer_outputs_than_inputs_the_start_is_not_tried_again():
 
 
 def test_a_badly_scaled_theta_gets_within_a_tenth_of_the_start_miss():
-    """Both rules together: from θ₀ (tried) with the region stretched along the components the
-    scale misjudges, most sessions reach f ≤ 0.1 f(θ₀) in 200 trials (none without either)."""
+    """Both rules together, with one scale for every component (DFO-LS's): from θ₀ (tried)
+    with the region stretched along the components the scale misjudges, most sessions reach
+    f ≤ 0.1 f(θ₀) in 200 trials (none without either)."""
     task = smooth_map(4, 4, scales=(1e3, 1.0, 1e-3, 10.0))
     reached = 0
     for seed in range(5):
-        learner = RobustARCHER(task.theta0, seed=seed)
+        learner = RobustARCHER(task.theta0, seed=seed, scale=default_scale(task.theta0))
         best = np.inf
         for _ in range(200):
             theta = learner.ask()

@@ -42,6 +42,7 @@ def test_every_general_preset_evaluates_one_and_many(name):
         ("mgh_wood", [1.0, 1.0, 1.0, 1.0]),
         ("mgh_biggs_exp6", [1.0, 10.0, 1.0, 5.0, 4.0, 3.0]),
         ("mgh_ext_rosenbrock", [1.0] * 8),
+        ("mgh_brown_badly_scaled", [1e6, 2e-6]),
     ],
 )
 def test_mgh_problems_vanish_at_their_published_solutions(name, solution):
@@ -54,7 +55,25 @@ def test_mgh_starting_values_match_the_published_f0():
     assert mgh("mgh_wood").f0 == pytest.approx(19192.0)
     assert mgh("mgh_powell_singular").f0 == pytest.approx(215.0)
     assert mgh("mgh_helical_valley").f0 == pytest.approx(2500.0)
+    assert mgh("mgh_brown_badly_scaled").f0 == pytest.approx(0.999998e12)
+    assert mgh("mgh_meyer").f0 == pytest.approx(1.69361e9, rel=1e-5)
+    assert mgh("mgh_osborne1").f0 == pytest.approx(0.879026, rel=1e-5)
     assert set(PROBLEMS) >= {"mgh_bard", "mgh_brown_dennis", "mgh_kowalik_osborne"}
+
+
+@pytest.mark.parametrize(
+    ("name", "solution"),
+    [
+        ("mgh_meyer", [5.6096364710e-3, 6.1813463463e3, 3.4522363462e2]),  # NIST StRD MGH10
+        ("mgh_osborne1", [0.37541, 1.93585, -1.46469, 0.0128675, 0.0221227]),
+    ],
+)
+def test_mgh_least_values_hold_at_the_published_minimisers(name, solution):
+    """f at the published minimiser (MGH81; Meyer's to NIST StRD's certified digits, as it is
+    too sensitive for MGH81's six) is their f_L."""
+    task = mgh(name)
+    r = task.evaluate(solution).feedback
+    assert r @ r == pytest.approx(task.f_least, rel=1e-3)
 
 
 def test_the_helical_valley_is_smooth_at_its_start_as_published():

@@ -3,8 +3,10 @@
 The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference for the
 reproduction. This learner keeps its idea, a local linear map from θ to the feedback vector
 solved for the target, and makes it safe on anyone's system. Every length in θ comes from one
-scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR19]); the
-learner works in x = θ / s, so rescaling θ (and s with it) changes nothing. Every length in
+scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR19], for
+every component within a factor 20 of θ₀'s largest, and smaller with a component that is
+smaller still: :func:`default_scales`); the learner works in x = θ / s, so rescaling θ (and s
+with it) changes nothing. Every length in
 the feedback comes from the feedback itself (its residuals and their estimated noise).
 
 1. **Warm-up**: min(m, d) + 1 vertices of a randomly oriented regular simplex of radius 1 (in
@@ -101,6 +103,10 @@ _SECANT_GAP = 1e3  # the stationarity test's secant uses trials this many roundi
 # (10⁻¹⁰ relative: rounding then moves J by about 10⁻⁶, well below the test's 10⁻⁴) [ours]
 _DECADE = 10.0  # the span of step lengths over which the first steps' slowly falling misses
 # read as noise (noise_level) [ours]
+_APART = 20.0  # a component of θ₀ this many times below the largest has a scale of its own
+# (:func:`default_scales`, which gives the measured reasons) [ours]
+_ZERO = float(np.sqrt(np.finfo(float).eps))  # a component of θ₀ this far below the largest is
+# zero (rounding), and says nothing of its scale
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 _WEAK = 50.0  # a column of J this many times below the largest marks a component the scale
@@ -114,6 +120,29 @@ _WEAK = 50.0  # a column of J this many times below the largest marks a componen
 def default_scale(theta0: Array) -> float:
     """0.1·max(‖θ₀‖∞, 1): the step a new user's θ₀ suggests (DFO-LS's ρ_beg [CFMR19])."""
     return 0.1 * max(float(np.max(np.abs(theta0))), 1.0)
+
+
+def default_scales(theta0: Array) -> Array:
+    """Robust ARCHER's default scale, one per component: s_i = 0.1·max(‖θ₀‖∞, 1)·min(1,
+    20 |θ₀ᵢ| / ‖θ₀‖∞).
+
+    DFO-LS's ρ_beg (:func:`default_scale`) for every component within a factor 20 of θ₀'s
+    largest, and for one that is zero (or below √ε of the largest: rounding), which says
+    nothing of its length. A component more than 20 times smaller than the largest is taken
+    to be in a unit of its own (a decay rate beside an amplitude, a gain beside an offset) and
+    its scale shrinks with it: a user who does not know the scales tells them by θ₀'s sizes,
+    as relative finite differences assume [ours]. The factor 20 [ours, measured]: 10 slows the
+    archery's 10 m target, whose lateral speed 0.3 lies 27 times below 8 m/s (mean first hit
+    4.74 → 5.15, 1,000 sessions); 100 leaves Osborne 1's rates 0.01, 0.02 (150 times below
+    1.5) at a scale at which half the warm-up's vertices overflow (exp(320 × 0.1)).
+    """
+    size = np.abs(np.asarray(theta0, dtype=float))
+    top = float(np.max(size))
+    if top == 0:
+        return np.full(size.shape, default_scale(size))
+    ratio = np.where(size > _ZERO * top, np.minimum(1.0, _APART * size / top), 1.0)
+    out: Array = default_scale(size) * ratio
+    return out
 
 
 def random_frame(dim: int, rng: np.random.Generator) -> Array:
@@ -434,8 +463,10 @@ class RobustARCHERConfig:
 
     Attributes:
         scale: s, the length in θ of the first probes and the first trust radius: a positive
-            number, one per component of θ, or ``None`` for DFO-LS's default
-            0.1·max(‖θ₀‖∞, 1) [CFMR19]. Every other length in θ is a multiple of it.
+            number, one per component of θ, or ``None`` for :func:`default_scales`: DFO-LS's
+            0.1·max(‖θ₀‖∞, 1) [CFMR19], except for a component of θ₀ more than 20 times
+            smaller than its largest, whose scale shrinks with it. Every other length in θ
+            is a multiple of it.
         change_alpha: false-alarm level of the change detector that forgets the trials older
             than a change of the system (:mod:`~archer.learners.forgetting`), which runs only
             on evidence that tells a change from curvature (module docstring, item 9);
@@ -512,7 +543,9 @@ class RobustARCHER(Learner):
         return np.broadcast_to(side, (d,)).copy()
 
     def _scale(self) -> Array:
-        return self._per_component("scale", default_scale(self.theta0))
+        if self.config.scale is None:
+            return default_scales(self.theta0)
+        return self._per_component("scale", 0.0)
 
     def _bounds(self) -> tuple[Array, Array]:
         """The bounds on θ (±inf where there are none); θ₀ must lie within them."""

@@ -117,6 +117,39 @@ def _trigonometric(x: Array) -> Array:
     return n - np.sum(np.cos(x), 1)[:, None] + i * (1 - np.cos(x)) - np.sin(x)
 
 
+def _brown_badly_scaled(x: Array) -> Array:
+    a, b = x[:, 0], x[:, 1]
+    return np.stack([a - 1e6, b - 2e-6, a * b - 2], 1)
+
+
+# fmt: off
+_MEYER_Y = np.array([
+    34780, 28610, 23650, 19630, 16370, 13720, 11540, 9744,
+    8261, 7030, 6005, 5147, 4427, 3820, 3307, 2872,
+], dtype=float)
+# fmt: on
+
+
+def _meyer(x: Array) -> Array:
+    t = 45 + 5 * np.arange(1, 17)
+    return x[:, :1] * np.exp(x[:, 1:2] / (t + x[:, 2:3])) - _MEYER_Y
+
+
+# fmt: off
+_OSBORNE1_Y = np.array([
+    0.844, 0.908, 0.932, 0.936, 0.925, 0.908, 0.881, 0.850, 0.818, 0.784, 0.751,
+    0.718, 0.685, 0.658, 0.628, 0.603, 0.580, 0.558, 0.538, 0.522, 0.506, 0.490,
+    0.478, 0.467, 0.457, 0.448, 0.438, 0.431, 0.424, 0.420, 0.414, 0.411, 0.406,
+])
+# fmt: on
+
+
+def _osborne1(x: Array) -> Array:
+    t = 10 * np.arange(33)
+    decay = x[:, 1:2] * np.exp(-t * x[:, 3:4]) + x[:, 2:3] * np.exp(-t * x[:, 4:5])
+    return _OSBORNE1_Y - (x[:, :1] + decay)
+
+
 def _extended_rosenbrock(x: Array) -> Array:
     odd, even = x[:, 0::2], x[:, 1::2]
     return np.concatenate([10 * (even - odd**2), 1 - odd], 1)
@@ -137,6 +170,11 @@ PROBLEMS: dict[str, tuple[object, tuple[float, ...], float]] = {
     "mgh_biggs_exp6": (_biggs_exp6, (1.0, 2.0, 1.0, 1.0, 1.0, 1.0), 5.65565e-3),
     "mgh_trigonometric": (_trigonometric, tuple([0.2] * 5), 0.0),
     "mgh_ext_rosenbrock": (_extended_rosenbrock, (-1.2, 1.0) * 4, 0.0),
+    # three more of the Moré–Wild set [MW09]: exponential and rational fits whose start lies
+    # where a step of DFO-LS's default length overflows, and a badly scaled pair
+    "mgh_brown_badly_scaled": (_brown_badly_scaled, (1.0, 1.0), 0.0),
+    "mgh_meyer": (_meyer, (0.02, 4000.0, 250.0), 87.9458),
+    "mgh_osborne1": (_osborne1, (0.5, 1.5, -1.0, 0.01, 0.02), 5.46489e-5),
 }
 """name → (residual, x₀, f_L). The local minimum of Freudenstein–Roth (48.98) is the one
 solvers from x₀ find, and is used as f_L, as Moré & Wild do with the best value any solver
