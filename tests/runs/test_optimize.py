@@ -95,7 +95,8 @@ def test_the_example_runs_as_a_script():
 
 
 def test_a_step_per_component_solves_a_badly_scaled_theta():
-    """examples/badly_scaled.py: θ scaled by (10³, 1, 10⁻³, 10); one scale for all is slow."""
+    """examples/badly_scaled.py: θ scaled by (10³, 1, 10⁻³, 10); the default scale, read from
+    θ₀'s sizes, solves it, but slower than the true scales."""
     path = ROOT / "examples" / "badly_scaled.py"
     spec = importlib.util.spec_from_file_location("badly_scaled", path)
     assert spec is not None and spec.loader is not None
@@ -107,4 +108,4 @@ def test_a_step_per_component_solves_a_badly_scaled_theta():
     plain = example.first_hit(seeds.task, seeds.learner, per_component=False)
     hit = example.first_hit(seeds.task, seeds.learner, per_component=True)
     assert hit is not None and hit <= 20
-    assert plain is None or plain > 5 * hit  # one scale: recovered from, but slowly
+    assert plain is not None and plain > 2 * hit
