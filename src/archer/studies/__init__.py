@@ -6,7 +6,7 @@ study      what it runs                                          command
 paper      PoWER and ARCHER on the paper's task, 40 × 60 [CE §4.1] ``archer reproduce``
 benchmark  every learner on eight archery scenarios, 1,000 × 60  ``archer benchmark``
 nsweep     ARCHER's N × observation noise × drag, 300 × 60       ``archer n-sweep``
-general    vector learners beyond archery, 26 tasks, 10 × 200    ``bench_general.py``
+general    vector learners beyond archery, 29 tasks, 10 × 200    ``bench_general.py``
 ========== ===================================================== ====================
 
 :func:`load_study` returns a study as a dict in the config layout (:mod:`archer.runs.grid`), so a
