@@ -476,6 +476,24 @@ def test_a_component_far_below_theta0s_largest_gets_a_scale_of_its_own():
     assert np.allclose(default_scales(np.array([4.0, 0.2, 0.19])), [0.4, 0.4, 0.38])
 
 
+def test_with_fewer_outputs_than_inputs_the_default_is_one_scale():
+    """An aim whose lateral speed starts near zero (archery: 2 outputs, 3 parameters) keeps
+    DFO-LS's one length: the region could not be stretched along that component. The
+    feedback's size comes from the target, or from the first feedback; the state carries
+    the switch."""
+    theta0 = [4.0, 0.001, 2.2]
+    assert np.allclose(RobustARCHER(theta0, [0.0, 0.0]).scale, 0.4)
+    assert np.allclose(RobustARCHER(theta0, [0.0, 0.0, 0.0]).scale, [0.4, 0.002, 0.4])
+    learner = RobustARCHER(theta0, seed=0)  # the feedback's size comes with the first tell
+    assert np.allclose(learner.scale, [0.4, 0.002, 0.4])
+    theta = learner.ask()
+    learner.tell(theta, [0.3, -0.1])
+    assert np.allclose(learner.scale, 0.4)
+    clone = RobustARCHER.from_state(learner.state_dict())
+    assert np.array_equal(clone.scale, learner.scale)
+    assert np.array_equal(clone.ask(), learner.ask())
+
+
 def test_the_default_scale_finds_a_rate_beside_amplitudes():
     """Osborne 1 (MGH81): decay rates 0.01, 0.02 beside amplitudes near 1. One scale for all
     (0.15) puts every warm-up vertex with a negative rate at exp(320 × 0.1) ≈ 10¹⁴ times the

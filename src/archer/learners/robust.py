@@ -3,10 +3,10 @@
 The published rule (:class:`~archer.learners.archer.ARCHER`) stays the reference for the
 reproduction. This learner keeps its idea, a local linear map from θ to the feedback vector
 solved for the target, and makes it safe on anyone's system. Every length in θ comes from one
-scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR19], for
-every component within a factor 20 of θ₀'s largest, and smaller with a component that is
-smaller still: :func:`default_scales`); the learner works in x = θ / s, so rescaling θ (and s
-with it) changes nothing. Every length in
+scale s (a number or one per component; default 0.1·max(‖θ₀‖∞, 1), as DFO-LS [CFMR19], and
+with m ≥ d smaller for a component of θ₀ more than 20 times below its largest:
+:func:`default_scales`); the learner works in x = θ / s, so rescaling θ (and s with it)
+changes nothing. Every length in
 the feedback comes from the feedback itself (its residuals and their estimated noise).
 
 1. **Warm-up**: min(m, d) + 1 vertices of a randomly oriented regular simplex of radius 1 (in
@@ -131,10 +131,12 @@ def default_scales(theta0: Array) -> Array:
     nothing of its length. A component more than 20 times smaller than the largest is taken
     to be in a unit of its own (a decay rate beside an amplitude, a gain beside an offset) and
     its scale shrinks with it: a user who does not know the scales tells them by θ₀'s sizes,
-    as relative finite differences assume [ours]. The factor 20 [ours, measured]: 10 slows the
-    archery's 10 m target, whose lateral speed 0.3 lies 27 times below 8 m/s (mean first hit
-    4.74 → 5.15, 1,000 sessions); 100 leaves Osborne 1's rates 0.01, 0.02 (150 times below
-    1.5) at a scale at which half the warm-up's vertices overflow (exp(320 × 0.1)).
+    as relative finite differences assume [ours]. The factor 20 [ours, measured]: 10 also
+    shrinks components of well-scaled starts (Brown–Dennis's −1 beside 25, ``map4x4``'s 0.13
+    beside 1.42; general benchmark, 100 sessions: 31.3 → 31.9 and 10.2 → 10.5 trials); 100
+    leaves Osborne 1's rates 0.01, 0.02 (150 times below 1.5) at a scale at which half the
+    warm-up's vertices overflow (exp(320 × 0.1)). :meth:`RobustARCHER._scale` uses it only
+    with at least as many feedback components as parameters.
     """
     size = np.abs(np.asarray(theta0, dtype=float))
     top = float(np.max(size))
@@ -463,10 +465,11 @@ class RobustARCHERConfig:
 
     Attributes:
         scale: s, the length in θ of the first probes and the first trust radius: a positive
-            number, one per component of θ, or ``None`` for :func:`default_scales`: DFO-LS's
-            0.1·max(‖θ₀‖∞, 1) [CFMR19], except for a component of θ₀ more than 20 times
-            smaller than its largest, whose scale shrinks with it. Every other length in θ
-            is a multiple of it.
+            number, one per component of θ, or ``None`` for DFO-LS's 0.1·max(‖θ₀‖∞, 1)
+            [CFMR19], except, with at least as many feedback components as parameters, for a
+            component of θ₀ more than 20 times smaller than its largest, whose scale shrinks
+            with it (:func:`default_scales`, :meth:`RobustARCHER._scale`). Every other length
+            in θ is a multiple of it.
         change_alpha: false-alarm level of the change detector that forgets the trials older
             than a change of the system (:mod:`~archer.learners.forgetting`), which runs only
             on evidence that tells a change from curvature (module docstring, item 9);
@@ -515,9 +518,8 @@ class RobustARCHER(Learner):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.scale = self._scale()
         self.bounds = self._bounds()  # (lower, upper) on θ, ±inf where there is none
-        self._lower, self._upper = (side / self.scale for side in self.bounds)  # on x
+        self._set_scale()
         self.radius = _RADIUS0  # Δ, in units of the scale
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
@@ -529,8 +531,6 @@ class RobustARCHER(Learner):
         self._geometry_due = False
         self._start_due = False  # θ₀ is probed next (:meth:`_start_unseen`)
         self._aim_wide = False  # the next step is a long aim at a new target (retarget)
-        self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
-        self._cache: tuple[Array, Array] | None = None
         self.forgotten = 0  # trials before this one are older than the last detected change
 
     def _per_component(self, name: str, default: float) -> Array:
@@ -542,10 +542,28 @@ class RobustARCHER(Learner):
         side = default if value is None else np.asarray(value, dtype=float)
         return np.broadcast_to(side, (d,)).copy()
 
+    def _set_scale(self) -> None:
+        """s (:meth:`_scale`) and the bounds in its units; the caches in x are dropped."""
+        self.scale = self._scale()
+        self._lower, self._upper = (side / self.scale for side in self.bounds)  # on x
+        self._cache: tuple[Array, Array] | None = None
+        self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
+
     def _scale(self) -> Array:
-        if self.config.scale is None:
-            return default_scales(self.theta0)
-        return self._per_component("scale", 0.0)
+        """The config's scale, or the default: :func:`default_scales`, but DFO-LS's one length
+        (:func:`default_scale`) for every component once the feedback shows fewer components
+        than θ has. There the region cannot be stretched along a component whose scale is too
+        small (:func:`step_scaling`, m ≥ d only), and a component small in θ₀ by chance stalls
+        the learner: restarted at an old archery trial whose lateral speed is near zero
+        (``benchmarks/bench_retarget.py``, table 1), 9.2 % of 1,000 sessions found no hit, with
+        one length none did. The feedback's size is known from the target, or from the first
+        feedback (the first trial, asked before it, takes the per-component scale) [ours]."""
+        if self.config.scale is not None:
+            return self._per_component("scale", 0.0)
+        d = self.theta0.size
+        if self.target is not None and self.target.size < d:
+            return np.full(d, default_scale(self.theta0))
+        return default_scales(self.theta0)
 
     def _bounds(self) -> tuple[Array, Array]:
         """The bounds on θ (±inf where there are none); θ₀ must lie within them."""
@@ -869,6 +887,8 @@ class RobustARCHER(Learner):
         assert self.target is not None
         pending, self._pending = self._pending, None
         self._aim_wide = False
+        if self.n_told == 1 and self.config.scale is None:
+            self._set_scale()  # the feedback's size is known now
         if self.n_told < 2:
             return
         stepped = pending is not None and np.array_equal(theta, pending["theta"])
