@@ -414,24 +414,6 @@ def test_a_theta_told_twice_with_the_same_feedback_shows_there_is_no_noise():
     assert noisy.sigma2 > 0
 
 
-def test_the_noise_is_never_read_above_what_the_misses_show():
-    """E‖r − r_T‖² ≥ σ² for every trial, so σ̂² ≤ 10 × the lower quartile of the squared misses
-    (a quartile of χ²₁ is 0.10 σ²). Meyer, session 67 of the general benchmark: without the
-    cap, fits through trials past the pole read σ̂² ≈ 10²⁶⁵ and the resolution raised to the
-    noise sent trials 10¹³² scale lengths from θ₀; with it σ̂² stays near 4·10¹⁰ (f(θ₀) =
-    1.7·10⁹) and the trials within 10⁷ lengths."""
-    seeds = session_seeds(0, "mgh_meyer", 67)
-    task = make_task("mgh_meyer", seeds.task)
-    learner = RobustARCHER(task.theta0, seed=seeds.learner)
-    far = sigma2 = 0.0
-    for _ in range(200):
-        theta = learner.ask()
-        learner.tell(theta, task.evaluate(theta).feedback)
-        far = max(far, float(np.max(np.abs((theta - task.theta0) / learner.scale))))
-        sigma2 = max(sigma2, learner.sigma2)
-    assert sigma2 < 1e12 and far < 1e7
-
-
 def test_more_outputs_than_inputs_converges_to_a_stationary_point_and_says_so():
     def f(x):
         return np.array([x[0] - 1, x[1] - 2, x[0] + x[1] - 1, x[0] * x[1]])

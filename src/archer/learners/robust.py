@@ -41,9 +41,7 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    only misses that do not fall at all or fall slowly across a decade of step lengths count). No
    flag: where the misses shrink, σ̂² = 0; and where a θ told twice (since the last change)
    gave the same feedback bit for bit, σ̂² = 0 whatever the misses say (a fit through a trial
-   that overflowed misses by more than the feedback, and looks like noise). Nor is σ̂² ever
-   above 10 × the lower quartile of the squared misses ‖r_i − r_T‖² (E‖r − r_T‖² ≥ σ² for
-   every trial; a quartile of σ² χ²₁ is 0.10 σ²) (:meth:`RobustARCHER._noise_cap`).
+   that overflowed misses by more than the feedback, and looks like noise).
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`). After a failed step the probe goes
@@ -910,8 +908,6 @@ class RobustARCHER(Learner):
             self.sigma2 = noise_level(errors, steps)
             if self.sigma2 > 0 and self._repeated_exactly():
                 self.sigma2 = 0.0
-            if self.sigma2 > 0:
-                self.sigma2 = min(self.sigma2, self._noise_cap())
         changed = self._notice_change()
         self._update_centre()
         if changed:  # the first step on the new system is not cut, up to Δ₀
@@ -962,16 +958,6 @@ class RobustARCHER(Learner):
             return False
         with np.errstate(over="ignore"):  # an overflowing curvature is simply large
             return bool(float(np.linalg.norm(miss)) / length**2 >= 2.0 * np.sqrt(before))
-
-    def _noise_cap(self) -> float:
-        """The most noise the misses allow: 10 × the lower quartile of ‖r_i − r_T‖² over the
-        trials since the last change (every trial's E‖r − r_T‖² is at least σ², and the lower
-        quartile of σ² χ²_m / m is at least 0.10 σ², m = 1). Without it, fits through trials
-        that overflowed read σ̂² ≈ 10²⁶⁵ on Meyer's problem, and the resolution raised to that
-        noise sent trials 10¹³² scale lengths away [ours]."""
-        assert self.target is not None
-        told = self._arrays()[1][self.forgotten :] - self.target
-        return 10.0 * float(np.quantile(np.einsum("ij,ij->i", told, told), 0.25))
 
     def _repeated_exactly(self) -> bool:
         """Whether a trial since the last change repeats an earlier θ with the same feedback, bit
