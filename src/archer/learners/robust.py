@@ -550,7 +550,6 @@ class RobustARCHER(Learner):
         self._lower, self._upper = (side / self.scale for side in self.bounds)  # on x
         self._cache: tuple[Array, Array] | None = None
         self._fits: dict[tuple[Any, ...], Any] = {}  # caches, not state
-        self._repeat_scan = (0, -1)  # trials compared, newest exact repeat (_repeated_exactly)
 
     def _scale(self) -> Array:
         """The config's scale, or the default: :func:`default_scales`, but DFO-LS's one length
@@ -960,17 +959,14 @@ class RobustARCHER(Learner):
             return bool(float(np.linalg.norm(miss)) / length**2 >= 2.0 * np.sqrt(before))
 
     def _repeated_exactly(self) -> bool:
-        """Whether a trial since the last change repeats an earlier θ with the same feedback, bit
-        for bit. Each trial is compared with those before it once (a cache, rebuilt from the
-        trials after a restore), so the cost per trial stays linear in their number."""
+        """Whether some θ told twice (since the last change) gave the same feedback, bit for bit."""
         x, feedback = self._arrays()
-        scanned, newest = self._repeat_scan
-        for i in range(max(scanned, 1), self.n_told):
-            same = np.all(x[:i] == x[i], axis=1)
-            if same.any() and np.any(np.all(feedback[:i][same] == feedback[i], axis=1)):
-                newest = i
-        self._repeat_scan = (self.n_told, newest)
-        return newest >= self.forgotten
+        start = self.forgotten
+        rows = np.hstack([x[start:], feedback[start:]])
+        _, first = np.unique(x[start:], axis=0, return_index=True)
+        if first.size == rows.shape[0]:
+            return False
+        return bool(np.unique(rows, axis=0).shape[0] < rows.shape[0])
 
     def _told(self, theta: Array) -> bool:
         """Whether ``theta`` is one of the told trials (exactly)."""
