@@ -22,12 +22,10 @@ from archer.learners.robust import (
     step_scaling,
     update_radius,
 )
-from archer.runs.seeds import session_seeds
 from archer.runs.session import run_session
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.general.maps import smooth_map
 from archer.tasks.general.mgh import mgh
-from archer.tasks.presets import make_task
 
 
 def rosenbrock(x):
@@ -382,36 +380,6 @@ def test_noise_stops_the_resolution_at_the_noise():
         exact = RobustARCHER([0.0, 0.0], [0.3, -0.2], seed=seed)
         drive(exact, lambda th: a @ th + [0.0, 0.0], 60)
         assert exact.rho < 1e-6 * noisy.rho
-
-
-def test_a_theta_told_twice_with_the_same_feedback_shows_there_is_no_noise():
-    """Meyer (MGH81), session 25 of the general benchmark: trials past the pole (10¹⁵⁰) make
-    the fits' predictions miss by more than the feedback, which the noise estimate reads as
-    noise, and the learner then asked the same θ 123 times in a row. A θ told twice with
-    bit-identical feedback is direct evidence that the system has no noise there: σ̂² = 0.
-    Told twice with different feedback (noise), the estimate stands."""
-    seeds = session_seeds(0, "mgh_meyer", 25)
-    task = make_task("mgh_meyer", seeds.task)
-    learner = RobustARCHER(task.theta0, seed=seeds.learner)
-    run = longest = 0
-    for _ in range(200):
-        theta = learner.ask()
-        again = learner._told(theta)
-        learner.tell(theta, task.evaluate(theta).feedback)
-        run = run + 1 if again else 0
-        longest = max(longest, run)
-        if again:
-            assert learner.sigma2 == 0.0
-    assert longest <= 2
-    a = np.array([[1.0, 0.3], [0.2, 1.0]])
-    rng = np.random.default_rng(1)
-    noisy = RobustARCHER([0.0, 0.0], [0.3, -0.2], seed=1)
-    drive(noisy, lambda th: a @ th + 0.05 * rng.standard_normal(2), 60)
-    assert noisy.sigma2 > 0
-    for theta in noisy.history.thetas[-20:]:  # the same θ again, a new draw of the noise
-        noisy.tell(theta, a @ theta + 0.05 * rng.standard_normal(2))
-        noisy.tell(noisy.ask(), a @ noisy.history.thetas[-1] + 0.05 * rng.standard_normal(2))
-    assert noisy.sigma2 > 0
 
 
 def test_more_outputs_than_inputs_converges_to_a_stationary_point_and_says_so():

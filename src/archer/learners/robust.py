@@ -39,9 +39,7 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    (the most recent 500 steps), over the many step lengths of a session: noise is the part
    that does not shrink with the step (in the first 12 steps, whose maps are still coarse,
    only misses that do not fall at all or fall slowly across a decade of step lengths count). No
-   flag: where the misses shrink, σ̂² = 0; and where a θ told twice (since the last change)
-   gave the same feedback bit for bit, σ̂² = 0 whatever the misses say (a fit through a trial
-   that overflowed misses by more than the feedback, and looks like noise).
+   flag: where the misses shrink, σ̂² = 0.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`). After a failed step the probe goes
@@ -905,8 +903,6 @@ class RobustARCHER(Learner):
                 self._start_due = self._start_unseen(miss, pending)  # 1. right after the warm-up
             errors, steps = np.array(self._errors).T
             self.sigma2 = noise_level(errors, steps)
-            if self.sigma2 > 0 and self._repeated_exactly():
-                self.sigma2 = 0.0
         changed = self._notice_change()
         self._update_centre()
         if changed:  # the first step on the new system is not cut, up to Δ₀
@@ -957,16 +953,6 @@ class RobustARCHER(Learner):
             return False
         with np.errstate(over="ignore"):  # an overflowing curvature is simply large
             return bool(float(np.linalg.norm(miss)) / length**2 >= 2.0 * np.sqrt(before))
-
-    def _repeated_exactly(self) -> bool:
-        """Whether some θ told twice (since the last change) gave the same feedback, bit for bit."""
-        x, feedback = self._arrays()
-        start = self.forgotten
-        rows = np.hstack([x[start:], feedback[start:]])
-        _, first = np.unique(x[start:], axis=0, return_index=True)
-        if first.size == rows.shape[0]:
-            return False
-        return bool(np.unique(rows, axis=0).shape[0] < rows.shape[0])
 
     def _told(self, theta: Array) -> bool:
         """Whether ``theta`` is one of the told trials (exactly)."""
