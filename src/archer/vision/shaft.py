@@ -725,12 +725,10 @@ def _band_around(
     """Pixels (x, y, of the region whose corner is ``offset``) of the band of the zone line at
     radius ``zone`` (3.5 pixels either side), all around the face but farther than ``reach``
     from ``end``: 180 directions × the band's width in quarter pixels, each pixel once."""
-    inverse = np.linalg.inv(scene.g_m)
     angles = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
     radii = zone + per_px * np.arange(-BAND_REACH_PX, BAND_REACH_PX + 0.25, 0.25)
     plane = (radii[:, None, None] * np.c_[np.cos(angles), np.sin(angles)][None]).reshape(-1, 2)
-    image = np.c_[plane, np.ones(len(plane))] @ inverse.T
-    pts = image[:, :2] / image[:, 2:]
+    pts = to_plane(np.asarray(np.linalg.inv(scene.g_m), float), plane)  # plane to pixels
     pts = pts[np.hypot(*(pts - end).T) > reach]
     px = np.unique(np.rint(pts - offset).astype(np.intp), axis=0)
     width, height = size
