@@ -461,7 +461,7 @@ def test_bad_scales_are_named(scale, match):
         RobustARCHER([4.0, 0.3, 2.2], scale=scale)
 
 
-def test_default_scale_is_dfols_s_within_a_decade_of_theta0s_largest():
+def test_default_scale_is_dfols_s_within_a_factor_20_of_theta0s_largest():
     assert np.allclose(RobustARCHER([4.0, -0.3, 2.2]).scale, 0.4)
     assert np.allclose(RobustARCHER([0.01, 0.0]).scale, 0.1)
     assert np.allclose(RobustARCHER([0.0, 0.0]).scale, 0.1)
