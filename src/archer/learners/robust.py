@@ -39,7 +39,14 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    (the most recent 500 steps), over the many step lengths of a session: noise is the part
    that does not shrink with the step (in the first 12 steps, whose maps are still coarse,
    only misses that do not fall at all or fall slowly across a decade of step lengths count). No
-   flag: where the misses shrink, σ̂² = 0.
+   flag: where the misses shrink, σ̂² = 0. Misses that read noise are checked before they are
+   believed: one trial next to the centre, 1/1000 of the noise radius away, where noise moves
+   the feedback by about √2 σ̂ and a smooth map by less than σ̂ / 100. A map far from affine
+   at the steps' scale (a pole, an exponential that overflows) misses its predictions as
+   noise would, and its check says smooth: σ̂² stays 0 (until the misses read no noise, or
+   the session has doubled its trials, when a new reading is checked anew). Noise that is a
+   function of θ (a simulator's roughness that repeats exactly) moves the check too, as
+   random noise does.
 6. **Geometry**: a failed step, or a short one, whose nearby trials (within max(2Δ, 10ρ_res),
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`). After a failed step the probe goes
@@ -70,7 +77,8 @@ the feedback comes from the feedback itself (its residuals and their estimated n
     speed grows) stops at the bound.
 
 Counters: ``geometry_steps``, ``start_probes``, ``trust_shrink``, ``trust_grow``,
-``resolution_cuts``, ``noise_limited``, ``centre_kept``, ``failed_trials``, ``changes_detected``.
+``resolution_cuts``, ``noise_limited``, ``noise_checks``, ``centre_kept``, ``failed_trials``,
+``changes_detected``.
 :attr:`RobustARCHER.stationary` says when the centre is a stationary point of ‖r − r_T‖² that
 does not reach the target (more outputs than inputs).
 """
@@ -107,6 +115,12 @@ _APART = 20.0  # a component of θ₀ this many times below the largest has a sc
 # (:func:`default_scales`, which gives the measured reasons) [ours]
 _ZERO = float(np.sqrt(np.finfo(float).eps))  # a component of θ₀ this far below the largest is
 # zero (rounding), and says nothing of its scale
+_CHECK_GAP = 1e-3  # the noise check's distance, a fraction of the noise radius [ours]
+_CHECK_MISS = 1e-2  # a feedback that moves by less than this fraction of σ̂ over the check's
+# distance says the misses were not noise [ours]: a map moves it by less than σ̂ / 100 there
+# unless its true slope is 10 times the fit's, and two draws of a noise differ by about √2 σ
+# (less than σ / 10, were σ̂ ten times σ, with probability 6 % for a scalar feedback,
+# 0.5 % for a 2-D one)
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 _WEAK = 50.0  # a column of J this many times below the largest marks a component the scale
@@ -524,6 +538,9 @@ class RobustARCHER(Learner):
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
         self.sigma2 = 0.0  # σ̂², the estimated E‖noise‖² of one feedback
+        self._raw_sigma2 = 0.0  # σ̂² as the misses read it, before the repeat confirms it
+        self._check = "none"  # the noise check (item 5): none, due, smooth or noisy
+        self._checked = 0  # the trial count at the last check's verdict
         self._errors: list[tuple[float, float]] = []  # (‖e‖², ‖δ‖) of the predicted steps
         self._frame: Array | None = None
         self._probes: Array | None = None
@@ -624,6 +641,14 @@ class RobustARCHER(Learner):
             # (the very first trial comes before the feedback's size, and the simplex, is known)
             start = self.theta0 / self.scale
             return self._theta(start + self._inward(start, 0.5**rounds * first))
+        if self._check == "due":  # 5. the noise the misses read, checked next to the centre
+            self._count("noise_checks")
+            x_c = self._x()[self.centre]
+            axis = self._frame[:, self.n_told % self.theta0.size]
+            offset = self._check_length() * axis
+            theta = self._theta(x_c + self._inward(x_c, offset))
+            self._pending = {"theta": theta, "check": self.centre}
+            return theta
         if self._start_due:  # 1. the warm-up said nothing of θ₀ (:meth:`_start_unseen`)
             self._start_due = False
             self._count("start_probes")
@@ -790,6 +815,38 @@ class RobustARCHER(Learner):
         start: int = self._fits[key]
         return start
 
+    def _judge_noise(self) -> None:
+        """σ̂² from the misses' estimate and the noise check (item 5). Noise the misses read is
+        checked by one trial next to the centre (:meth:`_check_length`): noise moves the
+        feedback there by about √2 σ̂, a smooth map by less than σ̂ / 100, and then the misses
+        were the model's, not noise (a pole, an overflow, a map far from affine at the scale
+        of the steps). σ̂² = 0 until the check says noisy, and while it says smooth; that
+        verdict lapses when the misses read no noise or the session has doubled its trials
+        since the check (a later reading is checked anew, so a verdict that luck got wrong
+        does not last). Once a check says noisy, the misses' estimate stands."""
+        lapsed = self._raw_sigma2 == 0 or self.n_told >= 2 * self._checked
+        if self._check == "smooth" and lapsed:
+            self._check = "none"
+        if self._raw_sigma2 > 0 and self._check == "none":
+            self._check = "due" if self.n_prior == 0 else "noisy"
+        self.sigma2 = self._raw_sigma2 if self._check == "noisy" else 0.0
+
+    def _verdict(self, change: Array) -> None:
+        """The noise check's verdict from the feedback's change next to the centre."""
+        smooth = float(change @ change) < _CHECK_MISS**2 * self._raw_sigma2
+        self._check, self._checked = ("smooth" if smooth else "noisy"), self.n_told
+
+    def _check_length(self) -> float:
+        """The noise check's distance from the centre: 1/1000 of the shorter of the noise
+        radius σ̂ / ‖J‖ and the median of the shortest third of the steps whose misses read
+        the noise (:func:`miss_by_step`), so that the map moves the feedback by less than
+        σ̂ / 1000 there and the misses' steps were far longer."""
+        errors, steps = np.array(self._errors).T
+        thirds = miss_by_step(errors, steps)
+        short = thirds[0][0] if thirds is not None else self.rho
+        jac = self._fit(self.centre)[1]
+        return _CHECK_GAP * min(noise_radius(self._raw_sigma2, jac), short)
+
     def _noisy(self) -> bool:
         """Whether the noise seen is more than rounding and enough to forget by: σ̂ above 10⁻⁸
         of the largest miss told (a noise-free system's misses still wobble at the rounding of
@@ -891,7 +948,10 @@ class RobustARCHER(Learner):
             self._set_scale()  # the feedback's size is known now
         if self.n_told < 2:
             return
-        stepped = pending is not None and np.array_equal(theta, pending["theta"])
+        checked = pending is not None and "check" in pending
+        if pending is not None and checked and np.array_equal(theta, pending["theta"]):
+            self._verdict(feedback - self._feedback[pending["check"]])
+        stepped = pending is not None and not checked and np.array_equal(theta, pending["theta"])
         if stepped:
             assert pending is not None
             miss = feedback - np.array(pending["prediction"])
@@ -902,7 +962,8 @@ class RobustARCHER(Learner):
             if len(self._errors) == 1 and self.n_told == self._warmup_size() + 1:
                 self._start_due = self._start_unseen(miss, pending)  # 1. right after the warm-up
             errors, steps = np.array(self._errors).T
-            self.sigma2 = noise_level(errors, steps)
+            self._raw_sigma2 = noise_level(errors, steps)
+        self._judge_noise()
         changed = self._notice_change()
         self._update_centre()
         if changed:  # the first step on the new system is not cut, up to Δ₀
@@ -1030,6 +1091,9 @@ class RobustARCHER(Learner):
             "rho": self.rho,
             "centre": self.centre,
             "sigma2": self.sigma2,
+            "raw_sigma2": self._raw_sigma2,
+            "check": self._check,
+            "checked": self._checked,
             "errors": [list(e) for e in self._errors],
             "frame": None if self._frame is None else self._frame.tolist(),
             "pending": pending,
@@ -1044,6 +1108,9 @@ class RobustARCHER(Learner):
         self.rho = float(extra.get("rho", self.radius))
         self.centre = int(extra["centre"])
         self.sigma2 = float(extra["sigma2"])
+        self._raw_sigma2 = float(extra.get("raw_sigma2", self.sigma2))
+        self._check = str(extra.get("check", "noisy" if self.sigma2 > 0 else "none"))
+        self._checked = int(extra.get("checked", 0))
         errors = extra.get("errors", [])[-_STEP_MEMORY:]
         self._errors = [(float(e), float(g)) for e, g in errors]
         self._frame = None if extra["frame"] is None else np.array(extra["frame"], dtype=float)
