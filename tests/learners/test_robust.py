@@ -26,6 +26,7 @@ from archer.runs.session import run_session
 from archer.tasks.archery import ArcheryTask
 from archer.tasks.general.maps import smooth_map
 from archer.tasks.general.mgh import mgh
+from archer.tasks.presets import make_task
 
 
 def rosenbrock(x):
@@ -703,3 +704,51 @@ def test_a_noise_check_survives_a_save_and_restore():
     again.tell(theta, task.evaluate(theta).feedback)
     assert again._check == learner._check == "smooth"
     assert np.array_equal(again.ask(), learner.ask())
+
+
+# ---------------------------------------------------------------- trials off the model
+def test_a_trial_a_million_times_beyond_the_others_is_left_out_of_the_fit():
+    """Meyer's warm-up vertex that crosses the pole misses by 10¹¹⁷: off the model, out of the
+    fit, whose map stays that of the other vertices."""
+    task = mgh("mgh_meyer")
+    learner = RobustARCHER(task.theta0, seed=2)
+    for _ in range(4):
+        theta = learner.ask()
+        learner.tell(theta, task.evaluate(theta).feedback)
+    misses = learner._distances.array
+    assert misses[1] > 1e100 and np.all(np.delete(misses, 1) < 1e6)
+    assert learner._off_model().tolist() == [False, True, False, False]
+    feedback = learner._local(learner.centre)[1]
+    assert np.all(np.linalg.norm(feedback, axis=1) < 1e6)
+    assert np.linalg.norm(learner._fit(learner.centre)[1]) < 1e8
+
+
+@pytest.mark.parametrize("name", ["map4x4", "mgh_helical_valley", "mgh_rosenbrock"])
+def test_a_smooth_session_has_no_trial_off_the_model(name):
+    """Converging to rounding, a smooth residual's misses span 10¹⁵ without a gap of 10⁶."""
+    task = make_task(name)
+    for seed in range(3):
+        learner = RobustARCHER(task.theta0, seed=seed)
+        for _ in range(120):
+            theta = learner.ask()
+            learner.tell(theta, task.evaluate(theta).feedback)
+        assert learner.best.distance < 1e-8 * np.sqrt(task.f0)
+        assert not learner._off_model().any()
+
+
+def test_the_stretch_of_the_region_is_at_most_1e8():
+    jac = np.array([[1.0, 0.0, 1e-300], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    assert step_scaling(jac)[2] == pytest.approx(1e-8)
+
+
+def test_a_converged_session_does_not_stretch_its_steps_out_to_overflow():
+    """``map4x4`` converged to rounding: its fit finds a column near zero; unbounded, the
+    stretched region sent trials 10¹¹⁹ scale lengths away, where the map overflows."""
+    task = make_task("map4x4")
+    for seed in range(3):
+        learner = RobustARCHER(task.theta0, seed=seed)
+        for _ in range(120):
+            theta = learner.ask()
+            learner.tell(theta, task.evaluate(theta).feedback)
+        far = np.max(np.abs((np.array(learner._thetas) - task.theta0) / learner.scale))
+        assert far < 100

@@ -55,7 +55,10 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 7. **Centre**: without noise the best trial; with noise, of the centre, the newest and the best
    trial, the one whose fit is closest to the target (one lucky shot does not capture it).
 8. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
-   Δ below its distance from the centre; nothing non-finite enters the state.
+   Δ below its distance from the centre; nothing non-finite enters the state. A trial whose
+   miss lies orders of magnitude beyond every other's (above a gap of 10⁶ between the sorted
+   misses, above their median: a pole, an overflow that the user's function capped) is off
+   the model (:meth:`RobustARCHER._off_model`): left out of every fit and of the geometry.
 9. **Forgetting**: trials older than a change of the system that the change detector of
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
    make a map, the old trials' J is kept, corrected by the least change that fits the new
@@ -121,6 +124,9 @@ _CHECK_MISS = 1e-2  # a feedback that moves by less than this fraction of σ̂ o
 # unless its true slope is 10 times the fit's, and two draws of a noise differ by about √2 σ
 # (less than σ / 10, were σ̂ ten times σ, with probability 6 % for a scalar feedback,
 # 0.5 % for a 2-D one)
+_OFF_MODEL = 1e6  # a miss this many times the next smaller one (above the median) is off the
+# model (:meth:`RobustARCHER._off_model`) [ours]: Meyer's poles give 10⁸ to 10¹⁴⁵
+_STRETCH_MAX = 1e8  # the farthest the region stretches along a weak column (step_scaling)
 _RADIUS_MAX = 1e10  # the largest Δ, in units of the scale (DFO-LS's Δ_max [CFMR19])
 _RADIUS0 = 4.0  # Δ₀ in units of the scale: the first step may go 4 probe lengths [ours]
 _WEAK = 50.0  # a column of J this many times below the largest marks a component the scale
@@ -356,14 +362,17 @@ def step_scaling(jac: Array) -> Array:
     D = 1, the round region. Only with m ≥ d: with fewer outputs than inputs many steps fit
     the model, the least-norm one is taken, and stretching would pick another (one that moves
     the weak components most) rather than reach a component no other can replace. Scale-free
-    in θ and in the feedback. A zero or non-finite J gives D = 1.
+    in θ and in the feedback. A zero or non-finite J gives D = 1. The stretch is at most 10⁸
+    (D_j ≥ 10⁻⁸): a column that a converged session's fit, from trials at rounding distance,
+    finds near zero stretched the region without bound before (steps of 10¹¹⁹ scale lengths
+    after ``map4x4`` had converged, where the map overflows) [ours].
     """
     m, d = jac.shape
     cols = np.sqrt(np.einsum("ij,ij->j", jac, jac))
     top = float(cols.max()) if cols.size else 0.0
     if m < d or not 0 < top < np.inf:
         return np.ones(d)
-    out: Array = np.minimum(1.0, np.maximum(_WEAK * cols / top, 1e-150))
+    out: Array = np.minimum(1.0, np.maximum(_WEAK * cols / top, 1.0 / _STRETCH_MAX))
     return out
 
 
@@ -635,7 +644,8 @@ class RobustARCHER(Learner):
             self._probes = simplex_probes(self._frame, self._warmup_size())
         warmup = self._warmup_size()
         asked = self.n_told + len(self._failures)
-        if asked < warmup or self.n_told < 2:  # 1. the simplex around θ₀, halved per round
+        usable = self.n_told - int(np.count_nonzero(self._off_model()))
+        if asked < warmup or usable < 2:  # 1. the simplex around θ₀, halved per round
             rounds, vertex = divmod(asked, warmup)
             first = self._frame[:, 0] if self._probes is None else self._probes[vertex]
             # (the very first trial comes before the feedback's size, and the simplex, is known)
@@ -743,7 +753,8 @@ class RobustARCHER(Learner):
         x = self._x()
         reach = max(2.0 * self.radius, 10.0 * self.rho)
         rank = self._rank() if rank is None else rank
-        memory = x[self._memory_start() :]  # what a change made stale explores nothing
+        start = self._memory_start()  # what a change made stale, or is off the model, explores
+        memory = x[start:][~self._off_model()[start:]]  # nothing
         return least_explored(memory - x[self.centre], length, rank, reach)
 
     def _rank(self) -> int:
@@ -796,10 +807,11 @@ class RobustARCHER(Learner):
         change of the system) nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
         x_all, feedback_all = self._arrays()
         start = self._memory_start() if start is None else start
-        x = x_all[start:] - x_all[centre]
+        on = np.flatnonzero(~self._off_model()[start:]) + start
+        x = x_all[on] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
         order = nearest(gaps, (2 if self.sigma2 == 0 else 5) * (x.shape[1] + 1))
-        return x[order], feedback_all[start:][order], gaps[order]
+        return x[order], feedback_all[on][order], gaps[order]
 
     def _memory_start(self) -> int:
         """The first trial since the last change of the system (:func:`stale_trials`); cached."""
@@ -846,6 +858,35 @@ class RobustARCHER(Learner):
         short = thirds[0][0] if thirds is not None else self.rho
         jac = self._fit(self.centre)[1]
         return _CHECK_GAP * min(noise_radius(self._raw_sigma2, jac), short)
+
+    def _off_model(self) -> NDArray[np.bool_]:
+        """Per told trial, whether its miss is off the model (item 8): among the trials since
+        the last change of the system, sorted by miss, one above the first gap of a factor 10⁶
+        between neighbours that lies above the median. A pole, or an overflow that the user's
+        function capped (the exponential of a rate stepped too far), gives a miss that no
+        affine model at the steps' scale explains, orders of magnitude beyond every other
+        trial's (Meyer's problem: 10⁸ to 10¹⁴⁵ times the start's); through a fit it makes J
+        absurd and every step minute. Such a trial stays in the history, in the ratio test
+        (which shrinks the region after it) and in the noise estimate (the noise check tells
+        its misses from noise), but it is left out of every fit and of the geometry. A smooth
+        residual's misses fall from the start's to the best's through the steps between.
+        Cached per trial count."""
+        key = ("off", 0, self.n_told)
+        if key not in self._fits:
+            start = self._memory_start()
+            misses = self._distances.array[start:]
+            off = np.zeros(self.n_told, dtype=bool)
+            if misses.size >= 2:
+                order = np.argsort(misses, kind="stable")
+                ranked = misses[order]
+                with np.errstate(over="ignore"):  # a gap beyond the largest float is one
+                    jumps = (ranked[1:] > _OFF_MODEL * ranked[:-1]) & (ranked[:-1] > 0)
+                jumps[: (misses.size - 1) // 2] = False
+                if jumps.any():
+                    off[start + order[int(np.argmax(jumps)) + 1 :]] = True
+            self._store(key, off)
+        out: NDArray[np.bool_] = self._fits[key]
+        return out
 
     def _noisy(self) -> bool:
         """Whether the noise seen is more than rounding and enough to forget by: σ̂ above 10⁻⁸
@@ -912,7 +953,7 @@ class RobustARCHER(Learner):
         far it went (a trial of Δ = 64 weighs nothing under 1 / g⁴ beside nearer ones). DFO-LS's
         interpolation set likewise always takes the newest point [CFMR19]."""
         newest = self.n_told - 1
-        if newest == centre or newest < self._memory_start():
+        if newest == centre or newest < self._memory_start() or self._off_model()[newest]:
             return x, feedback, weights
         x_all, feedback_all = self._arrays()
         offset = x_all[newest] - x_all[centre]
@@ -930,8 +971,9 @@ class RobustARCHER(Learner):
         x_all, feedback_all = self._arrays()
         x = x_all[:end] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
-        use = np.flatnonzero((gaps >= least_gap) | (gaps == 0))
-        use = use if use.size > x.shape[1] + 1 else np.arange(gaps.size)
+        on = ~self._off_model()[:end]
+        use = np.flatnonzero(((gaps >= least_gap) | (gaps == 0)) & on)
+        use = use if use.size > x.shape[1] + 1 else np.flatnonzero(on)
         order = use[nearest(gaps[use], 5 * (x.shape[1] + 1))]
         return fit_affine(x[order], feedback_all[:end][order], np.ones(order.size))[1]
 
@@ -1073,7 +1115,7 @@ class RobustARCHER(Learner):
         self.centre = chosen
 
     def _observe_failure(self, theta: Array) -> None:
-        """6. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre), ρ ≤ Δ."""
+        """8. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre), ρ ≤ Δ."""
         self._pending = None
         if not self._thetas:
             return
