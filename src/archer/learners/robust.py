@@ -862,7 +862,10 @@ class RobustARCHER(Learner):
     def _off_model(self) -> NDArray[np.bool_]:
         """Per told trial, whether its miss is off the model (item 8): among the trials since
         the last change of the system, sorted by miss, one above the first gap of a factor 10⁶
-        between neighbours that lies above the median. A pole, or an overflow that the user's
+        between neighbours that lies above the median, and 10⁶ times beyond the median miss of
+        the session's first min(m, d) + 1 trials (the warm-up: the misses the scale implies; a
+        system that changes after the session has converged misses by about as much as the
+        warm-up did, and its trials stay in). A pole, or an overflow that the user's
         function capped (the exponential of a rate stepped too far), gives a miss that no
         affine model at the steps' scale explains, orders of magnitude beyond every other
         trial's (Meyer's problem: 10⁸ to 10¹⁴⁵ times the start's); through a fit it makes J
@@ -883,7 +886,11 @@ class RobustARCHER(Learner):
                     jumps = (ranked[1:] > _OFF_MODEL * ranked[:-1]) & (ranked[:-1] > 0)
                 jumps[: (misses.size - 1) // 2] = False
                 if jumps.any():
-                    off[start + order[int(np.argmax(jumps)) + 1 :]] = True
+                    above = order[int(np.argmax(jumps)) + 1 :]
+                    first = float(np.median(self._distances.array[: self._warmup_size()]))
+                    with np.errstate(over="ignore"):
+                        above = above[misses[above] > _OFF_MODEL * first]
+                    off[start + above] = True
             self._store(key, off)
         out: NDArray[np.bool_] = self._fits[key]
         return out
