@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from archer.learners import ARCHER, RobustARCHER
+from archer.learners.registry import learner_entry
 from archer.learners.robust import (
     default_scale,
     default_scales,
@@ -22,10 +23,14 @@ from archer.learners.robust import (
     step_scaling,
     update_radius,
 )
+from archer.runs.schedule import run_schedule
+from archer.runs.seeds import session_seeds
 from archer.runs.session import run_session
 from archer.tasks.archery import ArcheryTask
+from archer.tasks.changing import ChangingArchery
 from archer.tasks.general.maps import smooth_map
 from archer.tasks.general.mgh import mgh
+from archer.tasks.noise import core_task
 from archer.tasks.presets import make_task
 
 
@@ -752,3 +757,35 @@ def test_a_converged_session_does_not_stretch_its_steps_out_to_overflow():
             learner.tell(theta, task.evaluate(theta).feedback)
         far = np.max(np.abs((np.array(learner._thetas) - task.theta0) / learner.scale))
         assert far < 100
+
+
+def test_a_system_that_changed_after_the_session_converged_is_not_off_the_model():
+    """Old trials converged to rounding, then the face moves (session 2 of the retargeting
+    benchmark's moved face): the new trials miss by 10⁷⁰ times the converged ones that the
+    change detector keeps at first, but by no more than the warm-up did, and stay in the fit."""
+    seeds = session_seeds(2024, "retarget", 2)
+    robust = learner_entry("robust_archer")
+    old = robust.build(ChangingArchery().theta0, seed=seeds.learner)
+    first = run_schedule(ChangingArchery(), robust, 30, seed=seeds.learner, learner=old)
+    core = core_task(make_task("moved_face", seeds.task, every=30))
+    moved = ChangingArchery(targets=[core.target_at(30)], distances=[core.distance_at(30)])
+    learner = RobustARCHER.from_history(first.thetas, first.feedback, seed=seeds.learner)
+    beside = 0
+    for _ in range(3):
+        theta = learner.ask()
+        learner.tell(theta, moved.evaluate(theta).feedback)
+        kept = learner._distances.array[learner.forgotten : 30]  # old trials still in memory
+        beside += bool(kept.size) and learner._distances[-1] > 1e6 * kept.min()
+        assert not learner._off_model().any()
+    assert beside >= 1
+
+
+def test_a_noise_check_that_fails_is_not_asked_again():
+    """The system fails at the check's θ: the misses' estimate stands, and the next trial is
+    a step, not the same check."""
+    learner, task, theta = _meyer_until_check()
+    learner.tell_failure(theta)
+    assert learner._check == "noisy" and learner.sigma2 == learner._raw_sigma2 > 0
+    before = learner.counters["noise_checks"]
+    again = learner.ask()
+    assert learner.counters["noise_checks"] == before and not np.array_equal(again, theta)

@@ -1122,8 +1122,13 @@ class RobustARCHER(Learner):
         self.centre = chosen
 
     def _observe_failure(self, theta: Array) -> None:
-        """8. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre), ρ ≤ Δ."""
-        self._pending = None
+        """8. A failed trial: Δ ← ½ min(Δ, its scaled distance from the centre), ρ ≤ Δ. A
+        failed noise check is not asked again: the misses' estimate stands, as it would
+        without the check."""
+        pending, self._pending = self._pending, None
+        if pending is not None and "check" in pending and np.array_equal(theta, pending["theta"]):
+            self._check, self._checked = "noisy", self.n_told
+            self._judge_noise()
         if not self._thetas:
             return
         gap = float(np.linalg.norm((theta - self._thetas[self.centre]) / self.scale))
