@@ -783,7 +783,7 @@ def test_a_system_that_changed_after_the_session_converged_is_not_off_the_model(
 def test_a_noise_check_that_fails_is_not_asked_again():
     """The system fails at the check's θ: the misses' estimate stands, and the next trial is
     a step, not the same check."""
-    learner, task, theta = _meyer_until_check()
+    learner, _, theta = _meyer_until_check()
     learner.tell_failure(theta)
     assert learner._check == "noisy" and learner.sigma2 == learner._raw_sigma2 > 0
     before = learner.counters["noise_checks"]
