@@ -789,3 +789,22 @@ def test_a_noise_check_that_fails_is_not_asked_again():
     before = learner.counters["noise_checks"]
     again = learner.ask()
     assert learner.counters["noise_checks"] == before and not np.array_equal(again, theta)
+
+
+@pytest.mark.parametrize("c", [2.0**-30, 2.0**30])
+def test_the_noise_check_and_trials_off_the_model_are_scale_free(c):
+    """Meyer's problem (noise checks, trials off the model) with θ and its scale rescaled by
+    powers of two (exact in floating point) and the feedback by c: the same trials and the
+    same counts, so no rule of either kind holds a length of its own."""
+    task = mgh("mgh_meyer")
+    d = 2.0 ** np.array([-10.0, 5.0, 3.0])
+    plain = RobustARCHER(task.theta0, seed=1, scale=[0.04, 400.0, 400.0])
+    scaled = RobustARCHER(task.theta0 * d, seed=1, scale=list(np.array([0.04, 400.0, 400.0]) * d))
+    for _ in range(60):
+        a, b = plain.ask(), scaled.ask()
+        np.testing.assert_allclose(b / d, a, rtol=1e-12)
+        plain.tell(a, task.evaluate(a).feedback)
+        scaled.tell(b, c * task.evaluate(b / d).feedback)
+    assert plain.counters == scaled.counters
+    assert plain.counters.get("noise_checks", 0) >= 1
+    assert plain._off_model().any()
