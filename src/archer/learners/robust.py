@@ -57,8 +57,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
 8. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
    Δ below its distance from the centre; nothing non-finite enters the state. A trial whose
    miss lies orders of magnitude beyond every other's (above a gap of 10⁶ between the sorted
-   misses, above their median: a pole, an overflow that the user's function capped) is off
-   the model (:meth:`RobustARCHER._off_model`): left out of every fit and of the geometry.
+   misses, above their median, and 10⁶ times the warm-up's: a pole, an overflow that the
+   user's function capped) is off the model (:meth:`RobustARCHER._off_model`): left out of
+   every fit and of the geometry.
 9. **Forgetting**: trials older than a change of the system that the change detector of
    :mod:`~archer.learners.forgetting` finds are left out of every fit (until d + 2 new trials
    make a map, the old trials' J is kept, corrected by the least change that fits the new
@@ -547,7 +548,7 @@ class RobustARCHER(Learner):
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
         self.sigma2 = 0.0  # σ̂², the estimated E‖noise‖² of one feedback
-        self._raw_sigma2 = 0.0  # σ̂² as the misses read it, before the repeat confirms it
+        self._raw_sigma2 = 0.0  # σ̂² as the misses read it, before the noise check confirms it
         self._check = "none"  # the noise check (item 5): none, due, smooth or noisy
         self._checked = 0  # the trial count at the last check's verdict
         self._errors: list[tuple[float, float]] = []  # (‖e‖², ‖δ‖) of the predicted steps
