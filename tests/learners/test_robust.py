@@ -313,7 +313,7 @@ def test_noise_read_from_a_slope_waits_for_12_steps_before_it_may_forget():
     for count in (9, 12):
         steps = np.geomspace(0.05, 4.0, count)
         learner._errors = [(0.2 * g**0.8, g) for g in steps]
-        learner.sigma2 = noise_level(*np.array(learner._errors).T)
+        learner._raw_sigma2, learner._check = noise_level(*np.array(learner._errors).T), "noisy"
         assert learner.sigma2 > 0 and not learner._misses_flat()
         assert learner._noisy() == (count >= 12)
 
@@ -321,8 +321,8 @@ def test_noise_read_from_a_slope_waits_for_12_steps_before_it_may_forget():
 def test_misses_that_do_not_shrink_at_all_switch_on_forgetting_before_12_steps():
     """A converged noise-free session whose face then moves: the shortest steps miss as much as
     the longest, which no curvature explains. The first trial after the move reads noise, the
-    second checks it (the centre's θ again, whose feedback now differs), and the change is
-    found there, with fewer than 12 step predictions told."""
+    second checks it (a trial next to the centre, whose feedback now differs from the
+    centre's), and the change is found there, with fewer than 12 step predictions told."""
     learner = RobustARCHER(ArcheryTask().theta0, seed=0)
     run_session(ArcheryTask(), learner, 30)
     moved = ArcheryTask(distance=3.0)

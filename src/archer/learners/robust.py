@@ -547,7 +547,6 @@ class RobustARCHER(Learner):
         self.radius = _RADIUS0  # Δ, in units of the scale
         self.rho = 1.0  # ρ, the resolution: Δ ≥ ρ, and ρ falls only when steps of ρ are done
         self.centre = 0  # index of the trial the model is centred on
-        self.sigma2 = 0.0  # σ̂², the estimated E‖noise‖² of one feedback
         self._raw_sigma2 = 0.0  # σ̂² as the misses read it, before the noise check confirms it
         self._check = "none"  # the noise check (item 5): none, due, smooth or noisy
         self._checked = 0  # the trial count at the last check's verdict
@@ -607,6 +606,12 @@ class RobustARCHER(Learner):
                 f"[{lower[i]:g}, {upper[i]:g}]"
             )
         return lower, upper
+
+    @property
+    def sigma2(self) -> float:
+        """σ̂², the estimated E‖noise‖² of one feedback: the misses' estimate once the noise
+        check said noisy, else 0 (item 5, :meth:`_judge_noise`)."""
+        return self._raw_sigma2 if self._check == "noisy" else 0.0
 
     @property
     def recommendation(self) -> Array:
@@ -754,8 +759,7 @@ class RobustARCHER(Learner):
         x = self._x()
         reach = max(2.0 * self.radius, 10.0 * self.rho)
         rank = self._rank() if rank is None else rank
-        start = self._memory_start()  # what a change made stale, or is off the model, explores
-        memory = x[start:][~self._off_model()[start:]]  # nothing
+        memory = x[self._usable()]  # what a change made stale, or off the model, explores nothing
         return least_explored(memory - x[self.centre], length, rank, reach)
 
     def _rank(self) -> int:
@@ -807,8 +811,7 @@ class RobustARCHER(Learner):
         """The 2(d + 1) (with noise 5(d + 1)) trials since ``start`` (default: since the last
         change of the system) nearest trial ``centre`` (:func:`nearest`): x − x_c, r, g."""
         x_all, feedback_all = self._arrays()
-        start = self._memory_start() if start is None else start
-        on = np.flatnonzero(~self._off_model()[start:]) + start
+        on = self._usable(start)
         x = x_all[on] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
         order = nearest(gaps, (2 if self.sigma2 == 0 else 5) * (x.shape[1] + 1))
@@ -842,12 +845,15 @@ class RobustARCHER(Learner):
             self._check = "none"
         if self._raw_sigma2 > 0 and self._check == "none":
             self._check = "due" if self.n_prior == 0 else "noisy"
-        self.sigma2 = self._raw_sigma2 if self._check == "noisy" else 0.0
 
-    def _verdict(self, change: Array) -> None:
-        """The noise check's verdict from the feedback's change next to the centre."""
-        smooth = float(change @ change) < _CHECK_MISS**2 * self._raw_sigma2
+    def _verdict(self, smooth: bool) -> None:
+        """The noise check's verdict, at the present trial count."""
         self._check, self._checked = ("smooth" if smooth else "noisy"), self.n_told
+
+    @staticmethod
+    def _answers_check(theta: Array, pending: dict[str, Any] | None) -> bool:
+        """Whether ``theta`` is the noise check that the last ask proposed."""
+        return bool(pending and "check" in pending and np.array_equal(theta, pending["theta"]))
 
     def _check_length(self) -> float:
         """The noise check's distance from the centre: 1/1000 of the shorter of the noise
@@ -859,6 +865,12 @@ class RobustARCHER(Learner):
         short = thirds[0][0] if thirds is not None else self.rho
         jac = self._fit(self.centre)[1]
         return _CHECK_GAP * min(noise_radius(self._raw_sigma2, jac), short)
+
+    def _usable(self, start: int | None = None, end: int | None = None) -> NDArray[np.intp]:
+        """Indices of the trials from ``start`` (default: the last change of the system) to
+        ``end`` (default: all) that are not off the model: those a fit or a probe may use."""
+        start = self._memory_start() if start is None else start
+        return start + np.flatnonzero(~self._off_model()[start:end])
 
     def _off_model(self) -> NDArray[np.bool_]:
         """Per told trial, whether its miss is off the model (item 8): among the trials since
@@ -979,9 +991,9 @@ class RobustARCHER(Learner):
         x_all, feedback_all = self._arrays()
         x = x_all[:end] - x_all[centre]
         gaps = np.sqrt(np.einsum("ij,ij->i", x, x))
-        on = ~self._off_model()[:end]
-        use = np.flatnonzero(((gaps >= least_gap) | (gaps == 0)) & on)
-        use = use if use.size > x.shape[1] + 1 else np.flatnonzero(on)
+        on = self._usable(0, end)
+        use = on[(gaps[on] >= least_gap) | (gaps[on] == 0)]
+        use = use if use.size > x.shape[1] + 1 else on
         order = use[nearest(gaps[use], 5 * (x.shape[1] + 1))]
         return fit_affine(x[order], feedback_all[:end][order], np.ones(order.size))[1]
 
@@ -998,9 +1010,11 @@ class RobustARCHER(Learner):
             self._set_scale()  # the feedback's size is known now
         if self.n_told < 2:
             return
+        if self._answers_check(theta, pending):
+            assert pending is not None
+            change = feedback - self._feedback[pending["check"]]
+            self._verdict(float(change @ change) < _CHECK_MISS**2 * self._raw_sigma2)
         checked = pending is not None and "check" in pending
-        if pending is not None and checked and np.array_equal(theta, pending["theta"]):
-            self._verdict(feedback - self._feedback[pending["check"]])
         stepped = pending is not None and not checked and np.array_equal(theta, pending["theta"])
         if stepped:
             assert pending is not None
@@ -1127,9 +1141,8 @@ class RobustARCHER(Learner):
         failed noise check is not asked again: the misses' estimate stands, as it would
         without the check."""
         pending, self._pending = self._pending, None
-        if pending is not None and "check" in pending and np.array_equal(theta, pending["theta"]):
-            self._check, self._checked = "noisy", self.n_told
-            self._judge_noise()
+        if self._answers_check(theta, pending):
+            self._verdict(smooth=False)
         if not self._thetas:
             return
         gap = float(np.linalg.norm((theta - self._thetas[self.centre]) / self.scale))
@@ -1162,9 +1175,9 @@ class RobustARCHER(Learner):
         self.radius = float(extra["radius"])
         self.rho = float(extra.get("rho", self.radius))
         self.centre = int(extra["centre"])
-        self.sigma2 = float(extra["sigma2"])
-        self._raw_sigma2 = float(extra.get("raw_sigma2", self.sigma2))
-        self._check = str(extra.get("check", "noisy" if self.sigma2 > 0 else "none"))
+        sigma2 = float(extra["sigma2"])  # a state saved before the noise check: believed
+        self._raw_sigma2 = float(extra.get("raw_sigma2", sigma2))
+        self._check = str(extra.get("check", "noisy" if sigma2 > 0 else "none"))
         self._checked = int(extra.get("checked", 0))
         errors = extra.get("errors", [])[-_STEP_MEMORY:]
         self._errors = [(float(e), float(g)) for e, g in errors]
