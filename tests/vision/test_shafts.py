@@ -265,7 +265,7 @@ def test_the_longest_line_that_is_not_a_shadow_is_the_shaft():
     mask[150:270, 150:153] = 1  # the shadow, 120 pixels, downwards from the shaft's end
     shaded[150:270, 150:153] = True
     to_face = np.array([[1 / 150, 0, -1.0], [0, 1 / 150, -1.0], [0, 0, 1.0]])
-    shaft = find_shaft(mask, shaded, to_face, 150.0)
+    shaft = find_shaft(mask, shaded, np.full((300, 300, 3), 150, np.uint8), to_face, 150.0)
     assert abs(shaft.ends[:, 1] - 151).max() < 2 and np.ptp(shaft.ends[:, 0]) > 80
     entry = int(np.argmax(shaft.ends[:, 0]))
     assert shaft.shadow[entry] and not shaft.shadow[1 - entry]
@@ -415,3 +415,66 @@ def test_a_shaft_running_inside_a_zone_lines_band_stays_in_doubt():
     found = detect(shot.image, config=config, previous=shot.previous)
     assert not found.reliable
     assert any("band may hide" in note for note in found.notes)
+
+
+def _shaft_and_rival(rival_rows, rival_cols, step=False):
+    """A dark shaft 90 pixels long (row 150) and a second line of anomalies; with ``step`` the
+    surface right of the second line is darker (an edge between two surfaces)."""
+    mask = np.zeros((300, 300), np.uint8)
+    mask[150:153, 60:150] = 1
+    mask[rival_rows, rival_cols] = 1
+    yuv = np.full((300, 300, 3), (150, 128, 128), np.uint8)
+    yuv[150:153, 60:150] = (60, 128, 128)
+    if step:
+        yuv[:, rival_cols.stop :] = (60, 128, 128)
+    else:
+        yuv[rival_rows, rival_cols] = (60, 128, 128)
+    to_face = np.array([[1 / 150, 0, -1.0], [0, 1 / 150, -1.0], [0, 0, 1.0]])
+    return mask, np.zeros((300, 300), bool), yuv, to_face
+
+
+def test_the_edge_between_two_surfaces_is_no_second_arrow():
+    """A vertical line of anomalies 70 pixels long apart from the shaft: as a thin dark line
+    on one surface it is a second shaft; as the edge between a light and a dark surface (a
+    paper's edge on a boss) it is not. Without the edge rule both are refused."""
+    thin = _shaft_and_rival(slice(40, 110), slice(249, 252))
+    with pytest.raises(MultipleArrows):
+        find_shaft(*thin, 150.0)
+    edge = _shaft_and_rival(slice(40, 110), slice(249, 252), step=True)
+    shaft = find_shaft(*edge, 150.0)
+    assert abs(shaft.ends[:, 1] - 151).max() < 2
+
+
+def test_a_line_along_the_rim_is_no_second_arrow():
+    """A thin chord 76 pixels long at the rim (plane y ≈ −0.97, both ends at radius ≈ 1.0,
+    square to the radius through its middle): the straight piece of a boundary's misfit, not
+    a second arrow. Without the rim rule it is refused as one."""
+    shaft = find_shaft(*_shaft_and_rival(slice(4, 7), slice(112, 188)), 150.0)
+    assert abs(shaft.ends[:, 1] - 151).max() < 2
+    from archer.vision.shaft import _tangent
+
+    to_face = np.array([[1 / 150, 0, -1.0], [0, 1 / 150, -1.0], [0, 0, 1.0]])
+    radial = Line(np.array([150.0, 5.0]), np.array([0.0, 1.0]), np.array([0.0, 20.0]), 0.0)
+    assert not _tangent(radial, to_face)  # along the radius at the rim: may be a shaft
+
+
+def test_a_paper_edge_on_a_small_face_is_no_second_arrow():
+    """Photo 36 of ``real_arrow``: the paper's top edge, just outside the rim and along it, is
+    a line 0.7 of the shaft's length; refused as two shafts without both the edge and the rim
+    rule (either alone lets it through), answered now."""
+    _assert_answered(_real_arrow(36))
+
+
+def test_a_shaft_hidden_on_the_ring_whose_class_its_pixels_take_is_refused():
+    """Photo 366 of ``real_arrow``: a dark purple shaft whose pixels on the white ring are
+    classed black (33 %); on the black ring past its visible end it is no anomaly, and its
+    entry lies 13 cm further on. Its median colour (a purple fringe in it) is 8σ from black,
+    so the colour check passes it: answered 13.5 cm off at confidence 0.61 without the class
+    rule."""
+    shot = _real_arrow(366)
+    with pytest.raises(ArrowNotFound, match="take ring colour 4's class"):
+        detect(
+            shot.image,
+            config=DetectorConfig(face_diameter=shot.face_diameter),
+            previous=shot.previous,
+        )

@@ -621,7 +621,7 @@ def _small_tip_on_a_nock(
     anomaly, shaded = maps()
     anomaly = anomaly & (face.classes != TIP).astype(np.uint8)  # not in place: maps are shared
     offset = np.array(face.box[:2], float)
-    return at_nock_end(blob.pixels.mean(axis=0), anomaly, shaded, offset, scene)
+    return at_nock_end(blob.pixels.mean(axis=0), anomaly, shaded, face.yuv, offset, scene)
 
 
 def _ring_yuv(colours: PhotoColours) -> Array:
@@ -644,6 +644,7 @@ SHAFT_CONFIDENCE_CAP = 0.9
 
 
 HIDDEN_CHI2 = 25.0  # a colour this close (squared Mahalanobis) to a ring's may pass for it [ours]
+HIDDEN_SHARE = 0.3  # a shaft whose pixels take a ring's class this often hides on it [ours]
 
 
 def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> None:
@@ -657,7 +658,9 @@ def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorC
     covers at least β = min(1, (w − 1)/2) of the pixel on its axis; the colour it shows on ring
     ``past`` is then c + (1 − β)(m_past − m_on) for some β between that and 1 (c its measured
     colour, m the rings' means) [ours]. The entry is hidden when any of these lies within
-    :data:`HIDDEN_CHI2` of the ring's Gaussian."""
+    :data:`HIDDEN_CHI2` of the ring's Gaussian, or when the shaft's own pixels on the other
+    rings take that ring's class at least :data:`HIDDEN_SHARE` of the time (a measured colour
+    skewed by a coloured fringe can look far from a ring the shaft's pixels are classed as)."""
     assert face.colours is not None
     direction = np.asarray(entry.pixel - entry.other_end, float)
     direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
@@ -669,6 +672,7 @@ def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorC
     on = int(rings[0])
     least = float(np.clip((entry.width_px - 1) / 2, 0.25, 1.0))
     cover = np.linspace(least, 1.0, 8)
+    own = _axis_classes(face, entry, g_m, config)
     for past in sorted(set(rings[1:].tolist())):
         if past not in index:
             continue
@@ -680,6 +684,38 @@ def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorC
                 "no arrow tip on the face, and the shaft's entry point may be hidden: the "
                 f"shaft's colour is that of ring colour {past}, just past its end"
             )
+        if own[past] >= HIDDEN_SHARE:
+            raise ArrowNotFound(
+                "no arrow tip on the face, and the shaft's entry point may be hidden: "
+                f"{100 * own[past]:.0f} % of the shaft's pixels on other rings take ring colour "
+                f"{past}'s class, which is just past its end"
+            )
+
+
+def _axis_classes(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) -> Array:
+    """The share of each class (0 … 6) among the pixels on the shaft's axis (within a pixel
+    of it, its ends left out) that lie on a ring of another colour: the classes the shaft
+    itself takes. On a ring whose class it takes this way, it is no anomaly [ours]."""
+    span = entry.pixel - entry.other_end
+    length = float(np.linalg.norm(span))
+    u = span / max(length, 1e-9)
+    n = np.array([-u[1], u[0]])
+    t = np.arange(2.0, max(length - 2.0, 2.0))
+    pts = entry.other_end + t[:, None, None] * u + np.array([-1.0, 0.0, 1.0])[None, :, None] * n
+    pts = pts.reshape(-1, 2)
+    x0, y0, x1, y1 = face.box
+    x, y = np.rint(pts[:, 0]).astype(int), np.rint(pts[:, 1]).astype(int)
+    inside = (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
+    radius = np.hypot(*to_plane(g_m, pts[inside]).T) / config.face_radius
+    ring = np.clip(np.ceil(radius / 0.2), 1, 5).astype(int)
+    cls = face.classes[y[inside] - y0, x[inside] - x0].astype(int)
+    on = radius < ON_FACE
+    share = np.zeros(7)
+    for k in range(1, 6):
+        other = on & (ring != k)
+        if other.sum() >= 5:
+            share[k] = float((cls[other] == k).mean())
+    return share
 
 
 def _level_note(orientation: Orientation, roll: float) -> str:

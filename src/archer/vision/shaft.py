@@ -304,14 +304,20 @@ def _refine(
 
 
 def find_shaft(
-    anomaly: NDArray[np.uint8], shaded: NDArray[np.bool_], to_face: Array, face_px: float
+    anomaly: NDArray[np.uint8],
+    shaded: NDArray[np.bool_],
+    yuv: NDArray[np.uint8],
+    to_face: Array,
+    face_px: float,
 ) -> Shaft:
     """The one shaft on the face: the line of anomalies with the longest run (its pieces and
     sides grouped) that is not a shadow (mostly ``shaded`` pixels: ring colours, darker);
     another long line apart from it is a second arrow, a shadow leaving one of its ends at an
-    angle its shadow.
+    angle its shadow. A line that is the edge between two surfaces (:func:`_step_edge`) or
+    lies along the rim (:func:`_tangent`) is no second arrow.
 
-    ``to_face`` maps the pixels of ``anomaly`` to the plane in face radii.
+    ``yuv`` is the region's colour (YUV) and ``to_face`` maps its pixels to the plane in face
+    radii.
 
     Raises:
         ArrowNotFound: no line long enough.
@@ -340,12 +346,45 @@ def find_shaft(
             and line.shaded < SHADOW_SHARE
             and line.length >= 0.6 * best.length
             and not _beside(ends, line, face_px)
+            and not _step_edge(yuv, line, half)
+            and not _tangent(line, to_face)
         ):
             raise MultipleArrows("two shafts of similar length on or around the face")
     beyond = np.array(
         [_continues(anomaly, ends[k], ends[k] - ends[1 - k], half, gap, face_px) for k in (0, 1)]
     )
     return Shaft(ends, half, _widths(anomaly, ends, reach), shadow, beyond)
+
+
+def _tangent(line: _Line, to_face: Array) -> bool:
+    """Whether a line lies along a ring, as the straight pieces of a boundary's misfit do (a
+    lens's distortion, the rim against the paper): its two ends within 5 % of the face's
+    radius of one radius, at least 0.9, and the radius through its middle within 15° of
+    square to it. A second arrow lying so along the rim is rare; such a piece is common [ours]."""
+    a, b = to_plane(to_face, line.ends())
+    m = (a + b) / 2
+    ra, rb = float(np.hypot(*a)), float(np.hypot(*b))
+    square = abs(float(_unit(np.r_[a, b]) @ (m / max(float(np.hypot(*m)), 1e-9))))
+    return abs(ra - rb) < 0.05 and min(ra, rb) >= 0.9 and square < np.sin(np.radians(15))
+
+
+def _step_edge(yuv: NDArray[np.uint8], line: _Line, half: float) -> bool:
+    """Whether a line of anomalies is the edge between two surfaces (a paper's or a boss's
+    edge, a shadow's border) rather than a thin thing lying on one: across a shaft both sides
+    show the surface it lies on, while across an edge the two sides differ by more than any
+    pixel between them differs from their mean (median along the line's run) [ours]."""
+    n = np.array([-line.u[1], line.u[0]])
+    t = np.arange(line.run[0], line.run[1] + 1.0)
+    across = np.arange(-(half + 3.0), half + 4.0)
+    pts = line.p0 + t[:, None, None] * line.u + across[None, :, None] * n
+    x = np.clip(np.rint(pts[..., 0]).astype(int), 0, yuv.shape[1] - 1)
+    y = np.clip(np.rint(pts[..., 1]).astype(int), 0, yuv.shape[0] - 1)
+    colour = yuv[y, x].astype(float)
+    left, right = colour[:, :2].mean(axis=1), colour[:, -2:].mean(axis=1)
+    middle = (left + right) / 2
+    lies = np.linalg.norm(colour[:, 2:-2] - middle[:, None], axis=2).max(axis=1)
+    step = np.linalg.norm(left - right, axis=1)
+    return bool(np.median(step) > np.median(lies))
 
 
 def shaded_rings(yuv: NDArray[np.uint8], ring_yuv: Array) -> NDArray[np.bool_]:
@@ -591,7 +630,7 @@ def find_shaft_entry(
     """
     to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
     shift = np.array([[1.0, 0, offset[0]], [0, 1.0, offset[1]], [0, 0, 1.0]])
-    found = find_shaft(anomaly, shaded, to_face @ shift, scene.face_px)
+    found = find_shaft(anomaly, shaded, yuv, to_face @ shift, scene.face_px)
     shaft = Shaft(found.ends + offset, found.half, found.widths, found.shadow, found.continues)
     cues = entry_cues(shaft, scene)
     entry = _entry_end(cues)
@@ -622,6 +661,7 @@ def at_nock_end(
     centre: Array,
     anomaly: NDArray[np.uint8],
     shaded: NDArray[np.bool_],
+    yuv: NDArray[np.uint8],
     offset: Array,
     scene: Scene,
 ) -> bool:
@@ -632,7 +672,7 @@ def at_nock_end(
     to_face = np.diag([1 / scene.face_radius, 1 / scene.face_radius, 1.0]) @ scene.g_m
     shift = np.array([[1.0, 0, offset[0]], [0, 1.0, offset[1]], [0, 0, 1.0]])
     try:
-        found = find_shaft(anomaly, shaded, to_face @ shift, scene.face_px)
+        found = find_shaft(anomaly, shaded, yuv, to_face @ shift, scene.face_px)
     except (ArrowNotFound, MultipleArrows):
         return False
     shaft = Shaft(found.ends + offset, found.half, found.widths, found.shadow, found.continues)
