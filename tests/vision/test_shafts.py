@@ -180,6 +180,27 @@ def test_an_end_at_the_rim_or_the_photo_edge_is_not_the_entry():
     assert _cues(_shaft([[220, 230], [260, 250]])) == {}
 
 
+def test_an_end_at_the_rim_with_a_tip_coloured_blob_on_it_is_an_end_of_the_arrow():
+    """A blob at the end on the rim is a tip that hit by the rim or a nock, not where the
+    shaft leaves the face: the rim tells nothing, the blob alone (one cue) calls it the nock
+    end. Without the rule the two agreed, and a lost tip at the rim was answered 17.6 cm off
+    at 0.61 (``typical`` photo 554), on the vanes' end."""
+    at_rim = _cues(_shaft([[220, 230], [200, 399.0]]), nocks=np.array([[200.0, 398.0]]))
+    assert at_rim == {"a coloured nock at the other end": 0}
+    beyond = _cues(_shaft([[220, 230], [200, 360.0]]), nocks=np.array([[200.0, 399.0]]))
+    assert beyond == {"a coloured nock at the other end": 0}  # not at the end: no rim cut
+    leaves = _cues(_shaft([[220, 230], [200, 399.0]]), nocks=np.array([[200.0, 440.0]]))
+    assert leaves == {  # a nock beyond the rim, past the end: the shaft leaves the face there
+        "the other end is off the face or the photo": 0,
+        "a coloured nock at the other end": 0,
+    }
+    key = zlib.crc32(b"typical")
+    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, 554)))
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    found = detect(shot.image, config=config, previous=shot.previous)
+    assert not found.reliable and np.linalg.norm(found.hit - shot.hit) > 0.1
+
+
 def test_a_tip_coloured_blob_at_one_end_is_the_nock():
     cues = _cues(_shaft([[220, 230], [260, 250]]), nocks=np.array([[263.0, 251.5]]))
     assert cues == {"a coloured nock at the other end": 0}

@@ -517,30 +517,39 @@ def _cut_ends(shaft: Shaft, scene: Scene) -> NDArray[np.bool_]:
 
 
 def _edge_cue(shaft: Shaft, scene: Scene) -> int | None:
-    """The end that is not at the face's rim or the photo's edge, when only one is."""
+    """The end that is not at the face's rim or the photo's edge, when only one is and no
+    tip-coloured blob is at it: a blob there (a tip that hit by the rim, or a nock) is an end
+    of the arrow, not where the shaft leaves the picture [ours]."""
     cut = _cut_ends(shaft, scene)
-    return int(np.argmin(cut)) if cut.sum() == 1 else None
+    if cut.sum() != 1 or _blob_at_ends(shaft, scene, 2 * shaft.half + 2)[np.argmax(cut)]:
+        return None
+    return int(np.argmin(cut))
 
 
 def _nock_cue(shaft: Shaft, scene: Scene) -> int | None:
     """The end away from a tip-coloured blob at the other end (or on the line just beyond it,
     where the shaft leaves the face's anomalies): that blob is a coloured nock."""
+    at = _blob_at_ends(shaft, scene, 0.25 * scene.face_px)
+    return int(np.argmin(at)) if at.sum() == 1 else None
+
+
+def _blob_at_ends(shaft: Shaft, scene: Scene, beyond: float) -> NDArray[np.bool_]:
+    """Whether a tip-coloured blob lies at each end of the shaft (within its last 15 %), or on
+    its line up to ``beyond`` pixels past it."""
     if not len(scene.nocks):
-        return None
+        return np.zeros(2, bool)
     u = _unit(shaft.ends.ravel())
     n = np.array([-u[1], u[0]])
     span = float(np.linalg.norm(shaft.ends[1] - shaft.ends[0]))
     rel = scene.nocks - shaft.ends[0]
     t, d = rel @ u, np.abs(rel @ n)
     on_line = d <= 2 * shaft.half + 2
-    beyond = 0.25 * scene.face_px
-    at = np.array(
+    return np.array(
         [
             np.any(on_line & (t >= -beyond) & (t <= 0.15 * span)),
             np.any(on_line & (t >= 0.85 * span) & (t <= span + beyond)),
         ]
     )
-    return int(np.argmin(at)) if at.sum() == 1 else None
 
 
 def _vane_cue(shaft: Shaft, scene: Scene) -> int | None:
