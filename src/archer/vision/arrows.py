@@ -163,19 +163,69 @@ def find_blobs(
                 break
         else:
             groups.append((centre, pts))
-    disc = np.pi * (tip_diameter / 2) ** 2
     blobs = []
     for _, pts in groups:
-        squares = (pts[:, None, :] + PIXEL_CORNERS[None]).reshape(-1, 2)
-        hull = cv2.convexHull(squares.astype(np.float32))[:, 0, :].astype(float)
-        if len(hull) < 3:
-            continue
-        plane = to_plane(g_m, hull)
-        area, centre = _polygon(plane)
-        pixel = float(np.sqrt(area / max(_polygon(hull)[0], 1e-9)))
-        if np.hypot(*centre) <= search_radius:
-            blobs.append(Blob(centre, area / disc, _roundness(plane), pts, _width(plane), pixel))
+        blob = _blob(pts, g_m, tip_diameter)
+        if blob is not None and np.hypot(*blob.centre) <= search_radius:
+            blobs.append(blob)
     return blobs
+
+
+def _blob(pts: Array, g_m: Array, tip_diameter: float) -> Blob | None:
+    """The blob of the pixels ``pts`` (photo, ``(n, 2)``): the hull of their squares mapped
+    to the plane; ``None`` if it has no area."""
+    squares = (pts[:, None, :] + PIXEL_CORNERS[None]).reshape(-1, 2)
+    hull = cv2.convexHull(squares.astype(np.float32))[:, 0, :].astype(float)
+    if len(hull) < 3:
+        return None
+    plane = to_plane(g_m, hull)
+    area, centre = _polygon(plane)
+    pixel = float(np.sqrt(area / max(_polygon(hull)[0], 1e-9)))
+    disc = np.pi * (tip_diameter / 2) ** 2
+    return Blob(centre, area / disc, _roundness(plane), pts, _width(plane), pixel)
+
+
+# A blurred rim's colour (a mix of the tip's and its surround's) lies this near the segment
+# between them, as a fraction of its length [ours].
+MIX_OFF = 0.25
+
+
+def half_colour_blob(
+    blob: Blob, yuv: NDArray[np.uint8], offset: Array, g_m: Array, tip_diameter: float
+) -> Blob | None:
+    """The blob grown to where its colour is at least halfway from its surround's: the
+    classes keep only the pixels nearly of the tip's colour, so blur and JPEG shave a small
+    blob's rim (a pixel or two all round), and its width and area come out short by as much,
+    a tip's and a nock's alike; at half the colour a blurred disc keeps its diameter [ours].
+    ``yuv`` is the region whose corner is ``offset`` in the photo; ``None`` without a
+    surround to compare with."""
+    core = np.rint(blob.pixels - offset).astype(int)
+    h, w = yuv.shape[:2]
+    pad = int(np.ptp(core, axis=0).max()) + 4
+    x0, y0 = np.maximum(core.min(axis=0) - pad, 0)
+    x1, y1 = np.minimum(core.max(axis=0) + pad + 1, [w, h])
+    window = yuv[y0:y1, x0:x1].astype(float)
+    mask = np.zeros(window.shape[:2], np.uint8)  # the blob's hull, filled: its outline's
+    cv2.fillConvexPoly(mask, cv2.convexHull((core - [x0, y0]).astype(np.int32)), 1)  # points
+    near = cv2.dilate(mask, np.ones((5, 5), np.uint8)).astype(bool)
+    if near.all() or not mask.any():
+        return None
+    tip = np.median(window[mask.astype(bool)], axis=0)
+    surround = np.median(window[~near], axis=0)
+    d = tip - surround
+    if float(d @ d) < 1.0:
+        return None
+    rel = window - surround
+    share = rel @ d / float(d @ d)
+    off = np.linalg.norm(rel - share[..., None] * d, axis=-1)  # a mix lies on the segment
+    grown = ((share >= 0.5) & (off <= MIX_OFF * np.sqrt(float(d @ d)))).astype(np.uint8)
+    labels = np.asarray(cv2.connectedComponents(grown, connectivity=8)[1], np.intp)
+    keep = np.unique(labels[mask.astype(bool) & (grown > 0)])
+    keep = keep[keep > 0]
+    if not len(keep):
+        return None
+    v, u = np.nonzero(np.isin(labels, keep))
+    return _blob(np.c_[u + x0, v + y0].astype(float) + offset, g_m, tip_diameter)
 
 
 def changed(

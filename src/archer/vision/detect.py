@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from archer._validation import Array, finite_array, positive
 from archer.vision.adapt import PhotoColours, Seed, fit_colours, seed_face
-from archer.vision.arrows import Blob, changed, find_blobs, tip_pieces
+from archer.vision.arrows import Blob, changed, find_blobs, half_colour_blob, tip_pieces
 from archer.vision.colour import ColourModel
 from archer.vision.errors import (
     ArrowNotFound,
@@ -459,13 +459,8 @@ def detect(
         new,
         pieces=face.tip_pieces,
     )
-    tips = [
-        b
-        for b in blobs
-        if b.is_tip(
-            config.tip_area_range, config.tip_roundness, config.tip_width * config.tip_diameter
-        )
-    ]
+    corner = np.array([x0, y0], float)
+    tips = [t for t in (_as_tip(b, face.yuv, corner, g_m, config) for b in blobs) if t is not None]
     scene = _scene(img, face, g_m, config) if face.colours is not None else None
     maps = cache(lambda: _shaft_maps(face, g_m, config, new))  # computed once, if at all
     if scene is not None:  # a coloured nock on a shaft's far end is no tip
@@ -716,6 +711,25 @@ def _axis_classes(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) 
         if other.sum() >= 5:
             share[k] = float((cls[other] == k).mean())
     return share
+
+
+def _as_tip(
+    blob: Blob, yuv: NDArray[np.uint8], corner: Array, g_m: Array, config: DetectorConfig
+) -> Blob | None:
+    """The blob if it has a tip's size and shape, else the blob grown to half its colour
+    (:func:`archer.vision.arrows.half_colour_blob`) if that has them, else ``None``.
+
+    The grown blob's hull of pixel squares spans the disc and half a pixel more on each side,
+    so it must be a pixel wider than the tip's least width, where the classes' blob may be a
+    pixel narrower: a coloured nock grown to its own width stays below it [ours]."""
+    area, roundness = config.tip_area_range, config.tip_roundness
+    least = config.tip_width * config.tip_diameter
+    if blob.is_tip(area, roundness, least):
+        return blob
+    grown = half_colour_blob(blob, yuv, corner, g_m, config.tip_diameter)
+    if grown is None or not grown.is_tip(area, roundness, least + 2 * grown.pixel):
+        return None
+    return grown
 
 
 def _level_note(orientation: Orientation, roll: float) -> str:
