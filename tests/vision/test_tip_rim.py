@@ -5,6 +5,8 @@ at a neighbour of another colour. Each test fails without the rule it names."""
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from archer.vision import DetectorConfig
 from archer.vision.arrows import find_blobs, half_colour_blob
@@ -73,3 +75,18 @@ def test_the_growth_stops_at_a_neighbour_of_another_colour():
     grown = half_colour_blob(_core(classes, 7.0), yuv, np.zeros(2), MM, 0.007)
     assert grown is not None and 1000 * grown.width <= 9.0
     assert grown.pixels[:, 0].max() <= 40 + 5
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    diameter=st.floats(6.0, 14.0),
+    blur=st.floats(0.6, 1.6),
+    keep=st.floats(0.7, 0.9),
+)
+def test_at_half_its_colour_a_blurred_disc_keeps_its_diameter(diameter, blur, keep):
+    """Whatever the blur and however strict the classes (the share of the tip's colour a pixel
+    needs to count), the grown hull spans the disc and the overhang of its pixel squares."""
+    yuv, classes = _photo(diameter, blur=blur, keep=keep)
+    grown = half_colour_blob(_core(classes, diameter), yuv, np.zeros(2), MM, diameter / 1000)
+    assert grown is not None
+    assert abs(1000 * grown.width - (diameter + 1)) <= 1.2
