@@ -88,6 +88,27 @@ def seed_face(yuv: NDArray[np.uint8]) -> Seed:
         cv2.morphologyEx((gold | red | blue).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5))),
         np.uint8,
     )
+    best, best_score = _best_seed(union, (gold, red, blue))
+    if best_score < 0.4:  # a coloured shaft or vane across the rings may join them to things
+        # off the face and bend the outline: the union opened wider than a shaft [ours]
+        opened = np.asarray(cv2.morphologyEx(union, cv2.MORPH_OPEN, _OPEN_SEED), np.uint8)
+        best, best_score = _best_seed(opened, (gold, red, blue))
+    if best is None or best_score < 0.4:
+        raise TargetNotFound(
+            "no archery face in the image: no gold, red and blue rings inside one another"
+        )
+    return best
+
+
+_OPEN_SEED = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+
+
+def _best_seed(
+    union: NDArray[np.uint8], rings: tuple[NDArray[np.bool_], ...]
+) -> tuple[Seed | None, float]:
+    """The ellipse fitted to one of the 20 largest outlines of ``union`` whose bands hold the
+    most of the gold, red and blue pixels (``rings``), and that score: the least of the three
+    fractions."""
     contours, _ = cv2.findContours(union, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)  # also inside holes
     contours = sorted(contours, key=cv2.contourArea, reverse=True)[:20]
     best, best_score = None, 0.0
@@ -110,17 +131,13 @@ def seed_face(yuv: NDArray[np.uint8]) -> Seed:
         r = seed.radius(uu.astype(float), vv.astype(float))
         box = np.s_[y0 : min(y1, h) : 2, x0 : min(x1, w) : 2]
         fractions = []
-        for (lo, hi), mask in zip(RING_BANDS[:3], (gold, red, blue), strict=True):
+        for (lo, hi), mask in zip(RING_BANDS[:3], rings, strict=True):
             band = (r >= lo) & (r < hi)
             fractions.append(float(mask[box][band].mean()) if band.sum() > 4 else 0.0)
         score = min(fractions)
         if score > best_score:
             best, best_score = seed, score
-    if best is None or best_score < 0.4:
-        raise TargetNotFound(
-            "no archery face in the image: no gold, red and blue rings inside one another"
-        )
-    return best
+    return best, best_score
 
 
 @dataclass(frozen=True, eq=False)
