@@ -153,3 +153,20 @@ def test_a_tip_inside_a_tip_coloured_surround_is_a_blob():
     tips = [b for b in blobs if np.allclose(b.centre, [0.03, 0.0], atol=0.001)]
     assert len(tips) == 1 and tips[0].area_ratio == pytest.approx(1.0, abs=0.1)
     assert len(blobs) == 2  # and the surround, centred on the face, far larger than a tip
+
+
+@pytest.mark.parametrize("i", [356, 361])
+def test_a_face_whose_rings_a_coloured_shaft_joins_to_the_boss_is_found(i):
+    """``typical`` photos 356 and 361: blue shafts and vanes run from the rings out over the
+    paper and the boss, and the outline of the gold, red and blue pixels follows them, so no
+    ellipse fitted to it matches the rings. Opened wider than a shaft it does: answered within
+    a centimetre. Without the second try both raised ``TargetNotFound``."""
+    import zlib
+
+    from archer.vision.scenes import SETS, make_sample
+
+    key = zlib.crc32(b"typical")
+    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, i)))
+    config = DetectorConfig(face_diameter=shot.face_diameter)
+    found = detect(shot.image, config=config, previous=shot.previous)
+    assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01
