@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from benchmark_photos import detect_photo, photo
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -161,12 +162,6 @@ def test_a_face_whose_rings_a_coloured_shaft_joins_to_the_boss_is_found(i):
     paper and the boss, and the outline of the gold, red and blue pixels follows them, so no
     ellipse fitted to it matches the rings. Opened wider than a shaft it does: answered within
     a centimetre. Without the second try both raised ``TargetNotFound``."""
-    import zlib
-
-    from archer.vision.scenes import SETS, make_sample
-
-    key = zlib.crc32(b"typical")
-    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, i)))
-    config = DetectorConfig(face_diameter=shot.face_diameter)
-    found = detect(shot.image, config=config, previous=shot.previous)
+    shot = photo("typical", i)
+    found = detect_photo(shot)
     assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01

@@ -4,16 +4,15 @@ Small images (320×240) rendered with one nuisance at a time, so that each safeg
 alone: every test fails when its safeguard is removed (the comments say which).
 """
 
-import zlib
-
 import cv2
 import numpy as np
 import pytest
+from benchmark_photos import photo
 
 from archer.vision import ArrowNotFound, MultipleArrows, TargetNotFound, detect
 from archer.vision.detect import DetectorConfig
 from archer.vision.render import Camera, Conditions, Scene, render
-from archer.vision.scenes import SETS, make_sample, make_set
+from archer.vision.scenes import make_set
 
 SMALL = {"width": 320, "height": 240}
 SQUARE_ON = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=560.0, **SMALL)
@@ -25,8 +24,7 @@ def _scene(**kw):
 
 def _typical(i):
     """Photo i of the renderer's ``typical`` set, as the benchmark draws it."""
-    key = zlib.crc32(b"typical")
-    return make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, i)))
+    return photo("typical", i)
 
 
 def _error(found, hit):

@@ -3,14 +3,12 @@ and the nocks that must not pass for tips (docs/vision.md, item 6 of "How it wor
 
 Each rule has a test that fails when the rule is taken out (the comments say which)."""
 
-import zlib
-
 import numpy as np
 import pytest
+from benchmark_photos import detect_photo, photo
 
 from archer.vision import ArrowNotFound, DetectorConfig, MultipleArrows, detect
 from archer.vision.render import Arrow, Camera, Conditions, Scene, render
-from archer.vision.scenes import SETS, make_sample
 from archer.vision.shaft import (
     Entry,
     Shaft,
@@ -83,14 +81,12 @@ def test_a_black_shaft_whose_entry_the_black_ring_hides_is_refused(hit, directio
 
 def _real_arrow(i):
     """Photo i of the renderer's ``real_arrow`` set, as the benchmark draws it."""
-    key = zlib.crc32(b"real_arrow")
-    return make_sample(SETS["real_arrow"], np.random.SeedSequence(2026, spawn_key=(key, i)))
+    return photo("real_arrow", i)
 
 
 def _assert_answered(shot):
     """The shot is answered (confidence ≥ 0.5) within 1 cm, told only the face's diameter."""
-    config = DetectorConfig(face_diameter=shot.face_diameter)
-    found = detect(shot.image, config=config, previous=shot.previous)
+    found = detect_photo(shot)
     assert found.reliable and np.linalg.norm(found.hit - shot.hit) < 0.01
 
 
@@ -101,11 +97,7 @@ def test_a_thin_shaft_that_would_blend_into_the_next_ring_is_refused():
     Without the mixing (its measured colour alone) it was answered 3 cm off at 0.54."""
     shot = _real_arrow(8)
     with pytest.raises(ArrowNotFound, match="colour is that of ring colour 5"):
-        detect(
-            shot.image,
-            config=DetectorConfig(face_diameter=shot.face_diameter),
-            previous=shot.previous,
-        )
+        detect_photo(shot)
 
 
 @pytest.mark.parametrize("i", [4, 47])
@@ -194,10 +186,8 @@ def test_an_end_at_the_rim_with_a_tip_coloured_blob_on_it_is_an_end_of_the_arrow
         "the other end is off the face or the photo": 0,
         "a coloured nock at the other end": 0,
     }
-    key = zlib.crc32(b"typical")
-    shot = make_sample(SETS["typical"], np.random.SeedSequence(2026, spawn_key=(key, 554)))
-    config = DetectorConfig(face_diameter=shot.face_diameter)
-    found = detect(shot.image, config=config, previous=shot.previous)
+    shot = photo("typical", 554)
+    found = detect_photo(shot)
     assert not found.reliable and np.linalg.norm(found.hit - shot.hit) > 0.1
 
 
@@ -494,8 +484,4 @@ def test_a_shaft_hidden_on_the_ring_whose_class_its_pixels_take_is_refused():
     rule."""
     shot = _real_arrow(366)
     with pytest.raises(ArrowNotFound, match="take ring colour 4's class"):
-        detect(
-            shot.image,
-            config=DetectorConfig(face_diameter=shot.face_diameter),
-            previous=shot.previous,
-        )
+        detect_photo(shot)
