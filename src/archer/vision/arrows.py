@@ -207,20 +207,21 @@ def half_colour_blob(
     window = yuv[y0:y1, x0:x1].astype(float)
     mask = np.zeros(window.shape[:2], np.uint8)  # the blob's hull, filled: its outline's
     cv2.fillConvexPoly(mask, cv2.convexHull((core - [x0, y0]).astype(np.int32)), 1)  # points
+    hull = mask.astype(bool)
     near = cv2.dilate(mask, np.ones((5, 5), np.uint8)).astype(bool)
-    if near.all() or not mask.any():
+    if near.all() or not hull.any():
         return None
-    tip = np.median(window[mask.astype(bool)], axis=0)
     surround = np.median(window[~near], axis=0)
-    d = tip - surround
-    if float(d @ d) < 1.0:
+    d = np.median(window[hull], axis=0) - surround  # from the surround's colour to the tip's
+    d2 = float(d @ d)
+    if d2 < 1.0:
         return None
     rel = window - surround
-    share = rel @ d / float(d @ d)
+    share = rel @ d / d2
     off = np.linalg.norm(rel - share[..., None] * d, axis=-1)  # a mix lies on the segment
-    grown = ((share >= 0.5) & (off <= MIX_OFF * np.sqrt(float(d @ d)))).astype(np.uint8)
+    grown = ((share >= 0.5) & (off <= MIX_OFF * np.sqrt(d2))).astype(np.uint8)
     labels = np.asarray(cv2.connectedComponents(grown, connectivity=8)[1], np.intp)
-    keep = np.unique(labels[mask.astype(bool) & (grown > 0)])
+    keep = np.unique(labels[hull & (grown > 0)])
     keep = keep[keep > 0]
     if not len(keep):
         return None

@@ -69,6 +69,7 @@ from archer.vision.shaft import (
     off_face,
     predicted_ring,
     shaded_rings,
+    strip,
     tip_coloured,
     zone_line,
 )
@@ -661,7 +662,7 @@ def _check_entry_visible(face: Face, entry: Entry, g_m: Array, config: DetectorC
     direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
     steps = np.arange(-1.0, 5.0) * (2 + entry.width_px / 2)  # the first one inside the shaft
     where = to_plane(g_m, entry.pixel[None] + steps[:, None] * direction[None])
-    rings = np.clip(np.ceil(np.hypot(*where.T) / (0.2 * config.face_radius)), 1, 5).astype(int)
+    rings = predicted_ring(np.hypot(*where.T), config.face_radius)
     index = {int(c): i for i, c in enumerate(face.colours.classes)}
     means = face.colours.means
     on = int(rings[0])
@@ -693,18 +694,16 @@ def _axis_classes(face: Face, entry: Entry, g_m: Array, config: DetectorConfig) 
     itself takes. On a ring whose class it takes this way, it is no anomaly [ours]."""
     span = entry.pixel - entry.other_end
     length = float(np.linalg.norm(span))
-    u = span / max(length, 1e-9)
-    n = np.array([-u[1], u[0]])
     t = np.arange(2.0, max(length - 2.0, 2.0))
-    pts = entry.other_end + t[:, None, None] * u + np.array([-1.0, 0.0, 1.0])[None, :, None] * n
+    pts = strip(entry.other_end, span / max(length, 1e-9), t, np.array([-1.0, 0.0, 1.0]))
     pts = pts.reshape(-1, 2)
     x0, y0, x1, y1 = face.box
     x, y = np.rint(pts[:, 0]).astype(int), np.rint(pts[:, 1]).astype(int)
     inside = (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
-    radius = np.hypot(*to_plane(g_m, pts[inside]).T) / config.face_radius
-    ring = np.clip(np.ceil(radius / 0.2), 1, 5).astype(int)
+    radius = np.hypot(*to_plane(g_m, pts[inside]).T)
+    ring = predicted_ring(radius, config.face_radius)
     cls = face.classes[y[inside] - y0, x[inside] - x0].astype(int)
-    on = radius < ON_FACE
+    on = radius < ON_FACE * config.face_radius
     share = np.zeros(7)
     for k in range(1, 6):
         other = on & (ring != k)

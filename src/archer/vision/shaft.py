@@ -368,15 +368,22 @@ def _tangent(line: _Line, to_face: Array) -> bool:
     return abs(ra - rb) < 0.05 and min(ra, rb) >= 0.9 and square < np.sin(np.radians(15))
 
 
+def strip(p0: Array, u: Array, along: Array, across: Array) -> Array:
+    """The points p0 + t·u + s·n of a strip around the line through ``p0`` along the unit
+    ``u`` (n ⟂ u), for each t of ``along`` and s of ``across``: shape ``(len(along),
+    len(across), 2)``."""
+    n = np.array([-u[1], u[0]])
+    out: Array = p0 + along[:, None, None] * u + across[None, :, None] * n
+    return out
+
+
 def _step_edge(yuv: NDArray[np.uint8], line: _Line, half: float) -> bool:
     """Whether a line of anomalies is the edge between two surfaces (a paper's or a boss's
     edge, a shadow's border) rather than a thin thing lying on one: across a shaft both sides
     show the surface it lies on, while across an edge the two sides differ by more than any
     pixel between them differs from their mean (median along the line's run) [ours]."""
-    n = np.array([-line.u[1], line.u[0]])
     t = np.arange(line.run[0], line.run[1] + 1.0)
-    across = np.arange(-(half + 3.0), half + 4.0)
-    pts = line.p0 + t[:, None, None] * line.u + across[None, :, None] * n
+    pts = strip(line.p0, line.u, t, np.arange(-(half + 3.0), half + 4.0))
     x = np.clip(np.rint(pts[..., 0]).astype(int), 0, yuv.shape[1] - 1)
     y = np.clip(np.rint(pts[..., 1]).astype(int), 0, yuv.shape[0] - 1)
     colour = yuv[y, x].astype(float)
