@@ -1,6 +1,7 @@
 """A small tip whose rim the colour classes lose to blur is measured at half its colour
-(docs/vision.md, item 5 of "How it works"): its width comes back, a nock's stays a nock's, and the growth stops
-at a neighbour of another colour. Each test fails without the rule it names."""
+(docs/vision.md, item 5 of "How it works"): its width comes back, a nock's stays a nock's,
+and the growth stops at a neighbour of another colour. Each test fails without the rule it
+names."""
 
 import cv2
 import numpy as np
