@@ -285,6 +285,24 @@ def test_geometry_step_after_a_region_grew_goes_a_tenth_of_the_farthest_fitted_t
     assert out_of_plane == pytest.approx(length)
 
 
+def test_whether_a_failed_step_calls_for_a_probe_is_judged_in_the_stretched_metric():
+    """A weak second column stretches the region (D₂ ≈ 0.01): the failed step far along θ₂
+    lies within the region's reach in its metric (Δ's), so the trials explore θ₂ and the next
+    trial is a step; judged round, that trial lies beyond the reach, the warm-up's radius-1
+    simplex spans too little, and a probe comes first."""
+    a = np.array([[1.0, 1e-4], [0.5, -2e-4], [0.2, 1e-4]])
+    learner = RobustARCHER([0.0, 0.0], [3.0, 5.0, 1.0], seed=0, scale=1.0)
+    drive(learner, lambda th: a @ th, 4)  # three probes, one step stretched along θ₂
+    theta = learner.ask()
+    learner.tell(theta, learner.target + 1.2 * (a @ theta - learner.target))  # it failed
+    learner.ask()
+    stretch = step_scaling(learner._fit(learner.centre)[1])
+    assert stretch[1] < 0.05 and stretch[0] == 1.0
+    assert learner.counters["trust_shrink"] == 1
+    assert learner.counters.get("geometry_steps", 0) == 0
+    assert "prediction" in learner._pending  # a step, not a probe
+
+
 def test_without_noise_the_fit_holds_the_secant_along_the_newest_trial():
     """A failed step's trial is interpolated exactly, however far it went, so the next model
     knows where the last one was wrong."""

@@ -51,7 +51,16 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    DFO-LS's reach) do not span every direction is followed by a probe along the least-explored
    direction (:func:`least_explored`). After a failed step the probe goes
    max(min(g_far / 10, Δ), ρ_res), g_far the distance of the fit's farthest trial (DFO-LS's
-   geometry step): not as far as the step that just failed.
+   geometry step): not as far as the step that just failed. Where the region is stretched
+   (item 3), whether a failed step calls for a probe is judged in its metric ‖D δ‖, as the
+   step and Δ are: measured round, the trials far along a stretched component lie beyond the
+   reach max(2Δ, 10ρ_res), the trials left in it span too little, and probes came after
+   nearly every failed step, each g_far / 10 long along a component whose natural length is
+   thousands of times shorter (Brown's badly scaled problem: probes that missed by 10 to 10³
+   times f(θ₀); general benchmark, 100 sessions, mean first hit 49.2 → 45.7). The probe
+   itself stays round (measured also in ‖D δ‖, it went 1 / D_j times farther along the weak
+   components, and one scale for ``map4x4_scaled``'s 10⁶-fold spread of scales solved 26
+   instead of 32 of 40 sessions; judged only, 30, at a lower mean first hit).
 7. **Centre**: without noise the best trial; with noise, of the centre, the newest and the best
    trial, the one whose fit is closest to the target (one lucky shot does not capture it).
 8. **Failures**: a failed trial (:meth:`~archer.learners.base.Learner.tell_failure`) halves
@@ -732,12 +741,23 @@ class RobustARCHER(Learner):
         out: Array = eta / stretch
         return out
 
-    def _geometry_length(self) -> float:
+    def _poorly_explored(self) -> bool:
+        """Whether a geometry probe is due after a failed step (item 6): judged in the region's
+        metric ‖D δ‖ (:func:`step_scaling`), in which Δ and the reach are lengths."""
+        stretch = step_scaling(self._fit(self.centre)[1])
+        length = self._geometry_length(stretch)
+        return self._unexplored(length, self.theta0.size, stretch) is not None
+
+    def _geometry_length(self, stretch: Array | None = None) -> float:
         """The length of a probe after a failed step: max(min(g_far / 10, Δ), ρ), g_far the
         distance of the farthest trial of the fit from the centre (DFO-LS's geometry step
-        [CFMR19]). A region grown large by good steps is probed at the scale of the trials
-        that made the model, not at Δ, where the model has just failed."""
-        far = float(np.max(self._local(self.centre)[2]))
+        [CFMR19]), in the region's metric ‖D (x − x_c)‖ where ``stretch`` D is given. A region
+        grown large by good steps is probed at the scale of the trials that made the model,
+        not at Δ, where the model has just failed."""
+        x, _, gaps = self._local(self.centre)
+        if stretch is not None and np.any(stretch != 1.0):
+            gaps = np.sqrt(np.einsum("ij,ij->i", x * stretch, x * stretch))
+        far = float(np.max(gaps))
         return max(min(0.1 * far, self.radius), self.rho)
 
     def _inward(self, x: Array, offset: Array) -> Array:
@@ -752,15 +772,21 @@ class RobustARCHER(Learner):
         inward: Array = turned - x
         return inward
 
-    def _unexplored(self, length: float, rank: int | None = None) -> Array | None:
+    def _unexplored(
+        self, length: float, rank: int | None = None, stretch: Array | None = None
+    ) -> Array | None:
         """:func:`least_explored` around the centre at ``length``, over the trials within
         max(2Δ, 10ρ) of it (DFO-LS's reach of a useful interpolation point [CFMR19]), in
-        ``rank`` directions (default min(m, d), all that a step can use)."""
+        ``rank`` directions (default min(m, d), all that a step can use); with ``stretch`` D,
+        in the region's metric: offsets D (x − x_c), and the direction is one of η = D δ."""
         x = self._x()
         reach = max(2.0 * self.radius, 10.0 * self.rho)
         rank = self._rank() if rank is None else rank
         memory = x[self._usable()]  # what a change made stale, or off the model, explores nothing
-        return least_explored(memory - x[self.centre], length, rank, reach)
+        offsets = memory - x[self.centre]
+        if stretch is not None:
+            offsets = offsets * stretch
+        return least_explored(offsets, length, rank, reach)
 
     def _rank(self) -> int:
         """How many directions a step can use: min(m, d)."""
@@ -1051,7 +1077,7 @@ class RobustARCHER(Learner):
             self.radius = self.rho
         if self.radius != old:
             self._count("trust_shrink" if self.radius < old else "trust_grow")
-        if ratio < 0.1 and self._unexplored(self._geometry_length(), self.theta0.size) is not None:
+        if ratio < 0.1 and self._poorly_explored():
             self._geometry_due = True  # 5. blame the geometry before the resolution
         elif ratio < 0.1 and max(length, old) <= self.rho * (1 + _TIE):
             self._refine(self._fit(self.centre)[1])
