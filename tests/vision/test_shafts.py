@@ -485,3 +485,34 @@ def test_a_shaft_hidden_on_the_ring_whose_class_its_pixels_take_is_refused():
     shot = _real_arrow(366)
     with pytest.raises(ArrowNotFound, match="take ring colour 4's class"):
         detect_photo(shot)
+
+
+def test_a_shadow_in_line_with_the_shaft_widens_the_error_by_its_length(monkeypatch):
+    """The stretch in from the entry end that may be the shaft's shadow is one σ of the hit:
+    two agreeing cues with a short one may still answer, a long one brings the confidence
+    below 0.5, and either way the note gives the length on the face."""
+    import importlib
+
+    module = importlib.import_module("archer.vision.detect")
+    camera = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=1120.0)
+    shot = render(None, scene=Scene(distance=10.0, face_diameter=0.6), camera=camera, seed=1)
+    truth = np.array([0.05, 0.02])
+    pixel = shot.plane_to_image @ np.array([*truth, 1.0])
+    px = pixel[:2] / pixel[2]
+    monkeypatch.setattr(module, "_check_entry_visible", lambda *a, **k: None)
+    config = DetectorConfig(face_diameter=0.6, roll_deg=0.0)
+    far = px + np.array([40.0, 30.0])  # the nock end, 50 pixels away
+    confidence = {}
+    for shadow in (0.0, 1.0, 20.0):
+        entry = Entry(truth, px, far, 2.0, ("edge", "vanes"), np.zeros(3), "", shadow)
+        monkeypatch.setattr(module, "find_shaft_entry", lambda *a, e=entry, **k: e)
+        found = detect(shot.image, config=config)
+        confidence[shadow] = found.confidence
+        if shadow:
+            inner = px + shadow * (far - px) / 50.0
+            plane = np.linalg.solve(shot.plane_to_image, [*inner, 1.0])
+            length = 1000 * np.hypot(*(plane[:2] / plane[2] - truth))
+            (note,) = [n for n in found.notes if "may be its shadow" in n]
+            said = float(note.split("may lie ")[1].split(" mm")[0])
+            assert said == pytest.approx(length, rel=0.05)  # the face's fit, not the truth
+    assert confidence[0.0] > confidence[1.0] >= 0.5 > confidence[20.0]

@@ -548,9 +548,15 @@ def _from_shaft(
     rings = RING_SHARE * face.rms * r * (1 + radius_hit / r)
     shaft = here * (1.0 + entry.width_px / 2)  # the silhouette's end: blur and its cap
     roll = radius_hit * np.radians(orientation.sigma_deg)
-    sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2))
+    shadow = _shadow_length(entry, g_m)
+    sigma = float(np.sqrt(rings**2 + shaft**2 + roll**2 + SHAFT_SIGMA**2 + shadow**2))
     told = "; ".join(entry.cues)
     notes = [f"no coloured tip: the hit is where the shaft enters the face ({told})"]
+    if shadow > 0:
+        notes.append(
+            f"the shaft's last {entry.shadow:.0f} pixels may be its shadow, in line with it: "
+            f"the entry may lie {1000 * shadow:.1f} mm farther in"
+        )
     confidence = confidence_score(sigma)
     if not entry.agreed:
         why = entry.doubt or "only one cue told the shaft's entry end from its nock end"
@@ -572,6 +578,16 @@ def _from_shaft(
         predicted_error=sigma,
         notes=tuple(notes),
     )
+
+
+def _shadow_length(entry: Entry, g_m: Array) -> float:
+    """On the plane, metres: the stretch in from the entry end that may be the shaft's shadow
+    (``entry.shadow`` pixels towards the far end), all of it one σ of the hit [ours]."""
+    if entry.shadow <= 0:
+        return 0.0
+    span = entry.other_end - entry.pixel
+    inner = entry.pixel + entry.shadow * span / max(float(np.linalg.norm(span)), 1e-9)
+    return float(np.hypot(*(to_plane(g_m, inner[None])[0] - entry.point)))
 
 
 def _shaft_maps(

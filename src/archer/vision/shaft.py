@@ -57,8 +57,10 @@ class Entry:
         width_px: the shaft's width, pixels (anomalies per pixel of its middle third).
         cues: the cues that told the entry end (:mod:`archer.vision.shaft`), in words.
         colour: the shaft's colour, the median YUV of its middle third.
-        doubt: why the entry point itself is in doubt (a shadow in line with the shaft cut
-            off its end), or ``""``.
+        doubt: why the entry point itself is in doubt (the band along a ring's line may hide
+            the rest of the shaft), or ``""``.
+        shadow: how many pixels in from the entry end the shaft's anomalies may be its
+            shadow, in line with it (0: none); the entry may lie that far in.
     """
 
     point: Array
@@ -68,6 +70,7 @@ class Entry:
     cues: tuple[str, ...]
     colour: Array
     doubt: str = ""
+    shadow: float = 0.0
 
     @property
     def agreed(self) -> bool:
@@ -656,7 +659,7 @@ def find_shaft_entry(
             "on past the end after a gap (a stretch of a ring's colour)"
         )
     cut = _shaded_tail(anomaly, shaded, found, entry)
-    doubt = f"the shaft's last {cut:.0f} pixels may be its shadow, in line with it" if cut else ""
+    doubt = ""
     pixel = found.ends[entry] + offset
     other = shaft.ends[1 - entry]
     if _along_a_ring_line(pixel, other, scene) and _band_may_hide(pixel, other, yuv, offset, scene):
@@ -670,6 +673,7 @@ def find_shaft_entry(
         tuple(cues),
         colour,
         doubt,
+        cut,
     )
 
 
