@@ -3,8 +3,10 @@
 Run from the source checkout::
 
     nice -n 10 python benchmarks/bench_general.py [--sessions 10] [--store general.sqlite]
+        [--study general_heldout]
 
-It runs the shipped study ``general`` (``src/archer/studies/general.toml``) through the engine
+It runs the shipped study ``general`` (``src/archer/studies/general.toml``), or the twenty
+held-out Moré–Garbow–Hillstrom problems of ``general_heldout``, through the engine
 (``-j 1`` by default), then prints, per task × learner, the fraction of sessions solved within
 the budget and the mean first hit (an unsolved session counts as budget + 1), and draws the
 Moré–Wild data profiles [MW09]: for τ ∈ {10⁻¹, 10⁻³, 10⁻⁵}, the fraction of (task, session)
@@ -64,12 +66,17 @@ def main() -> None:
     """Run the study, print the tables, save the data-profile figure."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sessions", type=int, default=10, help="sessions per cell")
-    parser.add_argument("--store", type=Path, default=Path("archer-results/general.sqlite"))
+    parser.add_argument("--store", type=Path, help="default: archer-results/STUDY.sqlite")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
-    parser.add_argument("--figure", type=Path, default=Path("docs/img/general_profiles.png"))
+    parser.add_argument("--figure", type=Path, help="default: docs/img/STUDY_profiles.png")
     parser.add_argument("--learner", action="append", default=[], help="only this learner")
+    parser.add_argument(
+        "--study", default="general", choices=("general", "general_heldout"), help="which study"
+    )
     args = parser.parse_args()
-    config = select(load_study("general"), learners=args.learner)
+    args.store = args.store or Path(f"archer-results/{args.study}.sqlite")
+    args.figure = args.figure or Path(f"docs/img/{args.study}_profiles.png")
+    config = select(load_study(args.study), learners=args.learner)
     config.update(seeds=args.sessions)
     backend = "sequential" if args.jobs == 1 else "loky"
     sweep(config, args.store, resume=True, n_jobs=args.jobs, backend=backend)

@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from archer.tasks.general import PROBLEMS, bounce_throw, mgh, planar_arm, smooth_map, spatial_arm
+from archer.tasks.general import (
+    HELD_OUT,
+    PROBLEMS,
+    bounce_throw,
+    mgh,
+    planar_arm,
+    smooth_map,
+    spatial_arm,
+)
 from archer.tasks.general.arms import planar_tip
 from archer.tasks.noise import NoiseWrapper, core_task, noiseless_outcome
 from archer.tasks.presets import make_task, task_names
@@ -74,6 +82,56 @@ def test_mgh_least_values_hold_at_the_published_minimisers(name, solution):
     task = mgh(name)
     r = task.evaluate(solution).feedback
     assert r @ r == pytest.approx(task.f_least, rel=1e-3)
+
+
+def test_held_out_problems_match_their_published_starts():
+    """f(x₀) as [MGH81] and Moré & Wild (2009) list them."""
+    published = {
+        "mgh_gaussian": 3.88810699e-6,
+        "mgh_penalty1": 885.063,
+        "mgh_variably_dimensioned10": 2.19855e6,
+        "mgh_brown_almost_linear10": 273.248,
+        "mgh_watson6": 30.0,
+        "mgh_watson9": 30.0,
+        "mgh_chebyquad8": 3.86177e-2,
+        "mgh_broyden_tridiagonal10": 21.0,
+        "mgh_broyden_banded10": 360.0,
+    }
+    for name, f0 in published.items():
+        assert mgh(name).f0 == pytest.approx(f0, rel=1e-5), name
+    assert set(HELD_OUT).isdisjoint(PROBLEMS)
+
+
+@pytest.mark.parametrize(
+    ("name", "solution"),
+    [
+        ("mgh_gulf", [50.0, 25.0, 1.5]),
+        ("mgh_variably_dimensioned6", [1.0] * 6),
+        ("mgh_brown_almost_linear10", [1.0] * 10),
+        ("mgh_linear_full_rank", [-1.0] * 5),  # f = m − n there
+        ("mgh_linear_rank1", [1 / 7, 0.0, 0.0, 0.0, 0.0]),  # Σ j x_j = Σ i / Σ i² = 1/7
+    ],
+)
+def test_held_out_problems_reach_their_least_values_at_known_minimisers(name, solution):
+    task = mgh(name)
+    r = task.evaluate(solution).feedback
+    assert r @ r == pytest.approx(task.f_least, abs=1e-12, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["mgh_gaussian", "mgh_penalty1", "mgh_watson6", "mgh_chebyquad8", "mgh_powell_badly_scaled"],
+)
+def test_held_out_least_values_are_what_a_solver_finds_from_the_start(name):
+    """scipy's Levenberg–Marquardt from x₀ ends at the published f_L (a wrong residual would
+    end elsewhere)."""
+    from scipy.optimize import least_squares
+
+    task = mgh(name)
+    fit = least_squares(
+        lambda x: task.evaluate(x).feedback, task.theta0, method="lm", xtol=1e-15, ftol=1e-15
+    )
+    assert 2 * fit.cost == pytest.approx(task.f_least, rel=1e-3, abs=1e-12)
 
 
 def test_the_helical_valley_is_smooth_at_its_start_as_published():

@@ -7,6 +7,8 @@ paper      PoWER and ARCHER on the paper's task, 40 × 60 [CE §4.1] ``archer re
 benchmark  every learner on eight archery scenarios, 1,000 × 60  ``archer benchmark``
 nsweep     ARCHER's N × observation noise × drag, 300 × 60       ``archer n-sweep``
 general    vector learners beyond archery, 29 tasks, 10 × 200    ``bench_general.py``
+general_   20 held-out MGH problems, no rule tuned on them,      ``bench_general.py
+heldout    10 × 200                                              --study general_heldout``
 ========== ===================================================== ====================
 
 :func:`load_study` returns a study as a dict in the config layout (:mod:`archer.runs.grid`), so a
@@ -21,7 +23,7 @@ from typing import Any
 
 from archer.runs.grid import loads_toml
 
-STUDIES = ("paper", "benchmark", "nsweep", "general")
+STUDIES = ("paper", "benchmark", "nsweep", "general", "general_heldout")
 
 
 def load_study(name: str) -> dict[str, Any]:

@@ -231,7 +231,10 @@ def _general() -> None:
             {"observation_std": 0.01},
         ),
     ]
-    tasks += [(name, partial(g.mgh, name), "Moré–Garbow–Hillstrom", {}) for name in g.PROBLEMS]
+    tasks += [
+        (name, partial(g.mgh, name), "Moré–Garbow–Hillstrom", {})
+        for name in (*g.PROBLEMS, *g.HELD_OUT)
+    ]
     for name, make, description, options in tasks:
         register_task(name, general_builder(make), description=description, **options)
 

@@ -155,6 +155,96 @@ def _extended_rosenbrock(x: Array) -> Array:
     return np.concatenate([10 * (even - odd**2), 1 - odd], 1)
 
 
+def _gaussian(x: Array) -> Array:
+    t = (8 - np.arange(1, 16)) / 2
+    return x[:, :1] * np.exp(-x[:, 1:2] * (t - x[:, 2:3]) ** 2 / 2) - _GAUSSIAN_Y
+
+
+# fmt: off
+_GAUSSIAN_Y = np.array([
+    0.0009, 0.0044, 0.0175, 0.0540, 0.1295, 0.2420, 0.3521, 0.3989,
+    0.3521, 0.2420, 0.1295, 0.0540, 0.0175, 0.0044, 0.0009,
+])
+# fmt: on
+
+
+def _gulf(x: Array) -> Array:
+    t = np.arange(1, 11) / 100  # m = 10 of the 3 to 100 that [MGH81] allow
+    y = 25 + (-50 * np.log(t)) ** (2 / 3)
+    return np.exp(-(np.abs(y - x[:, 1:2]) ** x[:, 2:3]) / x[:, :1]) - t
+
+
+def _penalty1(x: Array) -> Array:
+    return np.concatenate([np.sqrt(1e-5) * (x - 1), (x**2).sum(1, keepdims=True) - 0.25], 1)
+
+
+def _variably_dimensioned(x: Array) -> Array:
+    s = ((x - 1) * np.arange(1, x.shape[1] + 1)).sum(1, keepdims=True)
+    return np.concatenate([x - 1, s, s**2], 1)
+
+
+def _brown_almost_linear(x: Array) -> Array:
+    linear = x[:, :-1] + x.sum(1, keepdims=True) - (x.shape[1] + 1)
+    return np.concatenate([linear, np.prod(x, 1, keepdims=True) - 1], 1)
+
+
+def _discrete_boundary_value(x: Array) -> Array:
+    h = 1 / (x.shape[1] + 1)
+    t = h * np.arange(1, x.shape[1] + 1)
+    pad = np.pad(x, ((0, 0), (1, 1)))
+    return 2 * x - pad[:, :-2] - pad[:, 2:] + h**2 * (x + t + 1) ** 3 / 2
+
+
+def _broyden_tridiagonal(x: Array) -> Array:
+    pad = np.pad(x, ((0, 0), (1, 1)))
+    return (3 - 2 * x) * x - pad[:, :-2] - 2 * pad[:, 2:] + 1
+
+
+def _broyden_banded(x: Array) -> Array:
+    n = x.shape[1]
+    band = np.zeros((n, n))  # J_i: max(1, i − 5) ≤ j ≤ min(n, i + 1), j ≠ i
+    for i in range(n):
+        band[i, max(0, i - 5) : min(n, i + 2)] = 1.0
+        band[i, i] = 0.0
+    return x * (2 + 5 * x**2) + 1 - (x * (1 + x)) @ band.T
+
+
+def _linear_full_rank(x: Array) -> Array:
+    m = 10
+    mean = 2 * x.sum(1, keepdims=True) / m
+    return np.concatenate([x - mean - 1, np.repeat(-mean - 1, m - x.shape[1], 1)], 1)
+
+
+def _linear_rank1(x: Array) -> Array:
+    s = (x * np.arange(1, x.shape[1] + 1)).sum(1, keepdims=True)
+    return np.arange(1, 11) * s - 1  # m = 10
+
+
+def _powell_badly_scaled(x: Array) -> Array:
+    a, b = x[:, :1], x[:, 1:2]
+    return np.concatenate([1e4 * a * b - 1, np.exp(-a) + np.exp(-b) - 1.0001], 1)
+
+
+def _watson(x: Array) -> Array:
+    t = (np.arange(1, 30) / 29)[:, None]  # (29, 1)
+    powers = t ** np.arange(x.shape[1])  # t^(j − 1), j = 1..n
+    slope = (powers[:, :-1] * np.arange(1, x.shape[1])) @ x[:, 1:].T  # Σ (j − 1) x_j t^(j − 2)
+    value = powers @ x.T  # Σ x_j t^(j − 1)
+    return np.concatenate([(slope - value**2 - 1).T, x[:, :1], x[:, 1:2] - x[:, :1] ** 2 - 1], 1)
+
+
+def _chebyquad(x: Array) -> Array:
+    n = x.shape[1]
+    y = 2 * x - 1
+    previous, current = np.ones_like(y), y
+    out = []
+    for i in range(1, n + 1):  # m = n: T_i of the shifted Chebyshev polynomials on [0, 1]
+        exact = 0.0 if i % 2 else -1 / (i * i - 1)
+        out.append(current.mean(1) - exact)
+        previous, current = current, 2 * y * current - previous
+    return np.stack(out, 1)
+
+
 PROBLEMS: dict[str, tuple[object, tuple[float, ...], float]] = {
     "mgh_rosenbrock": (_rosenbrock, (-1.2, 1.0), 0.0),
     "mgh_freudenstein_roth": (_freudenstein_roth, (0.5, -2.0), 48.9842536792),
@@ -181,7 +271,56 @@ solvers from x₀ find, and is used as f_L, as Moré & Wild do with the best val
 found; Biggs EXP6's 5.66e-3 is likewise its local minimum (its global one is 0)."""
 
 
+def _ramp(n: int) -> tuple[float, ...]:
+    return tuple(float(j) / (n + 1) for j in range(1, n + 1))
+
+
+HELD_OUT: dict[str, tuple[object, tuple[float, ...], float]] = {
+    "mgh_gaussian": (_gaussian, (0.4, 1.0, 0.0), 1.12793e-8),
+    "mgh_gulf": (_gulf, (5.0, 2.5, 0.15), 0.0),
+    "mgh_penalty1": (_penalty1, (1.0, 2.0, 3.0, 4.0), 2.24997e-5),
+    "mgh_variably_dimensioned6": (
+        _variably_dimensioned,
+        tuple(1 - j / 6 for j in range(1, 7)),
+        0.0,
+    ),
+    "mgh_variably_dimensioned10": (
+        _variably_dimensioned,
+        tuple(1 - j / 10 for j in range(1, 11)),
+        0.0,
+    ),
+    "mgh_brown_almost_linear5": (_brown_almost_linear, (0.5,) * 5, 0.0),
+    "mgh_brown_almost_linear10": (_brown_almost_linear, (0.5,) * 10, 0.0),
+    "mgh_discrete_boundary_value6": (
+        _discrete_boundary_value,
+        tuple(t * (t - 1) for t in _ramp(6)),
+        0.0,
+    ),
+    "mgh_discrete_boundary_value10": (
+        _discrete_boundary_value,
+        tuple(t * (t - 1) for t in _ramp(10)),
+        0.0,
+    ),
+    "mgh_broyden_tridiagonal6": (_broyden_tridiagonal, (-1.0,) * 6, 0.0),
+    "mgh_broyden_tridiagonal10": (_broyden_tridiagonal, (-1.0,) * 10, 0.0),
+    "mgh_broyden_banded6": (_broyden_banded, (-1.0,) * 6, 0.0),
+    "mgh_broyden_banded10": (_broyden_banded, (-1.0,) * 10, 0.0),
+    "mgh_linear_full_rank": (_linear_full_rank, (1.0,) * 5, 5.0),
+    "mgh_linear_rank1": (_linear_rank1, (1.0,) * 5, 90 / 42),
+    "mgh_powell_badly_scaled": (_powell_badly_scaled, (0.0, 1.0), 0.0),
+    "mgh_watson6": (_watson, (0.0,) * 6, 2.28767e-3),
+    "mgh_watson9": (_watson, (0.0,) * 9, 1.39976e-6),
+    "mgh_chebyquad6": (_chebyquad, _ramp(6), 0.0),
+    "mgh_chebyquad8": (_chebyquad, _ramp(8), 3.51687e-3),
+}
+"""Twenty more problems of [MGH81], n = 2–10 (most of them in the Moré–Wild set [MW09]), kept
+out of every choice made for the learners: the ``general_heldout`` study measures them on
+problems their rules were not tuned on.
+f_L as [MGH81] give it (linear full rank: m − n; linear rank 1: m (m − 1) / (2 (2m + 1)))."""
+
+
 def mgh(name: str) -> ResidualTask:
-    """The problem called ``name`` (a key of :data:`PROBLEMS`), solved at τ = 10⁻³."""
-    residual, start, f_least = PROBLEMS[name]
+    """The problem called ``name`` (a key of :data:`PROBLEMS` or :data:`HELD_OUT`), solved at
+    τ = 10⁻³."""
+    residual, start, f_least = {**PROBLEMS, **HELD_OUT}[name]
     return ResidualTask(name, residual, start, f_least=f_least)  # type: ignore[arg-type]
