@@ -242,6 +242,21 @@ def test_the_resolution_falls_by_ten_only_when_steps_of_it_are_done():
     assert np.all(np.array(drive(learner, rosenbrock, 5)) >= learner.rho)  # Δ ≥ ρ
 
 
+def test_the_first_step_may_go_eight_scale_lengths():
+    """Δ₀ = 8 scales: on a linear map whose target lies 100 lengths away, the first step after
+    the warm-up goes exactly 8 lengths towards it (a map good at the warm-up's radius is
+    trusted that far), and doing as predicted it quadruples the region."""
+    a = np.array([[1.0, 0.3], [0.2, 1.0]])
+    target = a @ np.array([60.0, -80.0])  # θ* 100 away from θ₀ = 0, scale 1
+    learner = RobustARCHER([0.0, 0.0], target, seed=0, scale=1.0)
+    drive(learner, lambda th: a @ th, 3)
+    theta = learner.ask()
+    centre = learner.history.thetas[learner.centre]
+    assert np.linalg.norm(theta - centre) == pytest.approx(8.0)
+    learner.tell(theta, a @ theta)
+    assert learner.radius == pytest.approx(32.0)
+
+
 def test_radius_grows_after_a_step_that_did_what_was_predicted():
     a = np.array([[1.0, 0.3], [0.2, 1.0]])
     learner = RobustARCHER([0.0, 0.0], [300.0, -200.0], seed=0)  # a far target: clipped steps
