@@ -28,8 +28,9 @@ the feedback comes from the feedback itself (its residuals and their estimated n
    of J is more than 50 times weaker than the strongest (θ badly scaled for one scale; m ≥ d
    only), where the region reaches farther (:func:`step_scaling`, MINPACK's column scaling
    where it is needed).
-4. **Trust region** (:func:`update_radius`): ρ = actual / predicted reduction of ‖r − r_T‖²
-   decides Δ (DFO-LS's rule [CFMR19]), which never falls below a resolution ρ_res. ρ_res falls
+4. **Trust region** (:func:`update_radius`): Δ starts at Δ₀ = 8 (the first step may go 8
+   scale lengths); ρ = actual / predicted reduction of ‖r − r_T‖² decides Δ (DFO-LS's rule
+   [CFMR19]), which never falls below a resolution ρ_res. ρ_res falls
    by 10 only when steps of ρ_res are done: a failed step of that length in well-explored
    surroundings, or a model step shorter than ρ_res / 2 that gets no closer (DFO-LS's safety
    phase). Its only floor is the noise radius Δ_σ = σ̂ / ‖J‖ (:func:`noise_radius`), to which
