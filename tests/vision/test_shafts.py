@@ -124,8 +124,9 @@ def test_a_coloured_nock_on_a_shaft_is_not_taken_for_the_tip(i):
     assert not found.reliable or np.linalg.norm(found.hit - shot.hit) < 0.02
 
 
-def test_one_cue_alone_caps_the_confidence_two_lift_it(monkeypatch):
-    """The entry told by one cue is reported below 0.5; by two it may be an answer."""
+def _stubbed_entry_photo(monkeypatch):
+    """A rendered face whose shaft search the test replaces: detect's module (to stub
+    ``find_shaft_entry`` in), the photo, a hit on the plane, its pixel and the config."""
     import importlib
 
     module = importlib.import_module("archer.vision.detect")
@@ -133,9 +134,19 @@ def test_one_cue_alone_caps_the_confidence_two_lift_it(monkeypatch):
     shot = render(None, scene=Scene(distance=10.0, face_diameter=0.6), camera=camera, seed=1)
     truth = np.array([0.05, 0.02])
     pixel = shot.plane_to_image @ np.array([*truth, 1.0])
-    px = pixel[:2] / pixel[2]
     monkeypatch.setattr(module, "_check_entry_visible", lambda *a, **k: None)
-    config = DetectorConfig(face_diameter=0.6, roll_deg=0.0)
+    return (
+        module,
+        shot,
+        truth,
+        pixel[:2] / pixel[2],
+        DetectorConfig(face_diameter=0.6, roll_deg=0.0),
+    )
+
+
+def test_one_cue_alone_caps_the_confidence_two_lift_it(monkeypatch):
+    """The entry told by one cue is reported below 0.5; by two it may be an answer."""
+    module, shot, truth, px, config = _stubbed_entry_photo(monkeypatch)
     for cues, reliable in ((("edge",), False), (("edge", "vanes"), True)):
         entry = Entry(truth, px, px + np.array([40.0, 30.0]), 2.0, cues, np.zeros(3))
         monkeypatch.setattr(module, "find_shaft_entry", lambda *a, e=entry, **k: e)
@@ -491,16 +502,7 @@ def test_a_shadow_in_line_with_the_shaft_widens_the_error_by_its_length(monkeypa
     """The stretch in from the entry end that may be the shaft's shadow is one σ of the hit:
     two agreeing cues with a short one may still answer, a long one brings the confidence
     below 0.5, and either way the note gives the length on the face."""
-    import importlib
-
-    module = importlib.import_module("archer.vision.detect")
-    camera = Camera(position=(8.0, -0.3, 0.2), look_at=(10.0, 0.0, 0.0), focal_px=1120.0)
-    shot = render(None, scene=Scene(distance=10.0, face_diameter=0.6), camera=camera, seed=1)
-    truth = np.array([0.05, 0.02])
-    pixel = shot.plane_to_image @ np.array([*truth, 1.0])
-    px = pixel[:2] / pixel[2]
-    monkeypatch.setattr(module, "_check_entry_visible", lambda *a, **k: None)
-    config = DetectorConfig(face_diameter=0.6, roll_deg=0.0)
+    module, shot, truth, px, config = _stubbed_entry_photo(monkeypatch)
     far = px + np.array([40.0, 30.0])  # the nock end, 50 pixels away
     confidence = {}
     for shadow in (0.0, 1.0, 20.0):

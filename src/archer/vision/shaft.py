@@ -668,7 +668,7 @@ def find_shaft_entry(
     return Entry(
         to_plane(scene.g_m, pixel[None])[0],
         pixel,
-        shaft.ends[1 - entry],
+        other,
         width,
         tuple(cues),
         colour,

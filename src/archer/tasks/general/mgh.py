@@ -155,17 +155,17 @@ def _extended_rosenbrock(x: Array) -> Array:
     return np.concatenate([10 * (even - odd**2), 1 - odd], 1)
 
 
-def _gaussian(x: Array) -> Array:
-    t = (8 - np.arange(1, 16)) / 2
-    return x[:, :1] * np.exp(-x[:, 1:2] * (t - x[:, 2:3]) ** 2 / 2) - _GAUSSIAN_Y
-
-
 # fmt: off
 _GAUSSIAN_Y = np.array([
     0.0009, 0.0044, 0.0175, 0.0540, 0.1295, 0.2420, 0.3521, 0.3989,
     0.3521, 0.2420, 0.1295, 0.0540, 0.0175, 0.0044, 0.0009,
 ])
 # fmt: on
+
+
+def _gaussian(x: Array) -> Array:
+    t = (8 - np.arange(1, 16)) / 2
+    return x[:, :1] * np.exp(-x[:, 1:2] * (t - x[:, 2:3]) ** 2 / 2) - _GAUSSIAN_Y
 
 
 def _gulf(x: Array) -> Array:
